@@ -1,0 +1,1 @@
+"""One module per CLI command; shared options and error handling in :mod:`.common`."""

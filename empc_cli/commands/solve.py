@@ -1,0 +1,86 @@
+"""``empc solve``: problem files → partitions in out/."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import List
+
+import typer
+from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+from .common import DebugOpt, JsonOpt, OutOpt, QuietOpt, console, emit_json, guarded
+
+
+def load_problems(paths):
+    """Load and validate every problem first, so one bad file stops before anything is written."""
+    from ..loader import load_problem
+
+    return [load_problem(p) for p in paths]
+
+
+def solve_with_progress(problem, backend: str, quiet: bool, options=None):
+    """Solve one problem, showing a live rich display of regions, frontier and elapsed time."""
+    from ..api import solve_problem
+
+    if quiet:
+        return solve_problem(problem, backend=backend, options=options)
+    with Progress(
+        SpinnerColumn(),
+        TextColumn("[bold]{task.description}"),
+        TextColumn("regions {task.fields[regions]:>6}  frontier {task.fields[frontier]:>6}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task(f"solving {problem.name}", regions=0, frontier=0)
+
+        def progress(regions: int, frontier: int) -> None:
+            bar.update(task, regions=regions, frontier=frontier)
+
+        return solve_problem(problem, backend=backend, options=options, progress=progress)
+
+
+def summary(partition, path) -> dict:
+    m = partition.metadata
+    return {
+        "name": partition.name,
+        "regions": partition.n_regions,
+        "parameters": list(partition.parameter_names),
+        "inputs": list(partition.input_names),
+        "backend": m.get("backend"),
+        "solve_s": m.get("timing", {}).get("solve_s"),
+        "compile_s": m.get("timing", {}).get("compile_s"),
+        "partition": str(path),
+    }
+
+
+def solve(
+    problems: List[Path] = typer.Argument(..., help="Problem YAML files.", show_default=False),
+    backend: str = typer.Option("mpqp", "--backend", "-b", help="Backend plugin (see `empc plugins`)."),
+    out: Path = OutOpt,
+    debug: bool = DebugOpt,
+    quiet: bool = QuietOpt,
+    json_out: bool = JsonOpt,
+) -> None:
+    """Compute the explicit law of each problem and save it as out/<name>.partition.npz."""
+    from ..api import partition_path
+
+    with guarded(debug):
+        loaded = load_problems(problems)
+        results = []
+        for problem in loaded:
+            t0 = time.perf_counter()
+            partition = solve_with_progress(problem, backend, quiet or json_out)
+            path = partition.save(partition_path(out, problem.name))
+            row = summary(partition, path)
+            row["wall_s"] = round(time.perf_counter() - t0, 4)
+            results.append(row)
+            if not (quiet or json_out):
+                console.print(
+                    f"[green]✓[/] {problem.name}: {partition.n_regions} regions, "
+                    f"{partition.n_theta} parameters, {partition.n_u} input(s), backend {backend}, "
+                    f"{row['solve_s']:.3f} s → {path}"
+                )
+        if json_out:
+            emit_json(results)

@@ -1,0 +1,233 @@
+"""The MPC problem as typed, immutable data (what a YAML file means).
+
+Everything here is resolved: no expressions, no defaults left open, the
+terminal weight already computed when it was given as ``lqr``. Built by
+:func:`empc_cli.loader.load_problem` from YAML, or directly from Python.
+
+The MPC problem (LTI, 2-norm) a :class:`Problem` denotes is::
+
+    min   Σ_{k=0}^{N-1} [ ‖x_k − r_x‖²_Q + ‖y_k − r_y‖²_Qy + ‖u_k − r_u‖²_R + ‖Δu_k‖²_RΔ ]
+          + ‖x_N − r_x‖²_P                      (‖v‖²_W = v'Wv, no ½ factor)
+    s.t.  x_{k+1} = A x_k + B u_k + f,   y_k = C x_k + D u_k,   Δu_k = u_k − u_{k−1}
+          bounds on x_k, u_k, y_k, Δu_k and rows Ex x_k + Eu u_k ≤ e, each for
+          its own step range k ∈ [first, last]
+          x_0 = x (measured), u_{−1} = u_prev (a parameter in Δu formulations)
+
+Each penalty term applies at the steps of its own :class:`Penalty` (default
+0..N−1). θ = [x_0, u_prev (Δu formulations only), free references...] in
+:attr:`Problem.parameters` order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .arrays import as_matrix, as_vector, freeze
+from .errors import DimensionError
+
+
+@dataclass(frozen=True)
+class StepRange:
+    """Inclusive range of prediction steps ``first..last`` (resolved integers)."""
+
+    first: int
+    last: int
+
+    def steps(self) -> range:
+        return range(self.first, self.last + 1)
+
+
+@dataclass(frozen=True)
+class LTIModel:
+    """``x⁺ = A x + B u + f``, ``y = C x + D u``, sampled every ``Ts`` seconds."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    f: np.ndarray
+    Ts: float | None
+    state_names: tuple
+    input_names: tuple
+    output_names: tuple
+
+    @classmethod
+    def create(cls, A, B, C=None, D=None, f=None, Ts=None, state_names=None, input_names=None, output_names=None):
+        A = as_matrix(A, name="model.A")
+        nx = A.shape[0]
+        A = as_matrix(A, nx, nx, name="model.A")
+        B = as_matrix(B, nx, None, name="model.B")
+        nu = B.shape[1]
+        C = np.eye(nx) if C is None else as_matrix(C, None, nx, name="model.C")
+        ny = C.shape[0]
+        D = np.zeros((ny, nu)) if D is None else as_matrix(D, ny, nu, name="model.D")
+        f = np.zeros(nx) if f is None else as_vector(f, nx, name="model.f")
+        sn = tuple(state_names) if state_names is not None else tuple(f"x{i + 1}" for i in range(nx))
+        un = tuple(input_names) if input_names is not None else tuple(f"u{i + 1}" for i in range(nu))
+        yn = tuple(output_names) if output_names is not None else tuple(f"y{i + 1}" for i in range(ny))
+        for label, names, n in (("states", sn, nx), ("inputs", un, nu), ("outputs", yn, ny)):
+            if len(names) != n:
+                raise DimensionError(f"model.{label}: expected {n} names, got {len(names)}")
+        return cls(freeze(A), freeze(B), freeze(C), freeze(D), freeze(f), Ts, sn, un, yn)
+
+    @property
+    def n_x(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_u(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def n_y(self) -> int:
+        return self.C.shape[0]
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """``lb ≤ v_k ≤ ub`` for k in ``steps`` (±inf where a side is unbounded)."""
+
+    lb: np.ndarray
+    ub: np.ndarray
+    steps: StepRange
+
+
+@dataclass(frozen=True)
+class Polytope:
+    """General constraint ``Ex x_k + Eu u_k ≤ e`` for k in ``steps``."""
+
+    Ex: np.ndarray
+    Eu: np.ndarray
+    e: np.ndarray
+    steps: StepRange
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """All constraints; ``None`` where a signal is unconstrained."""
+
+    states: Bounds | None = None
+    inputs: Bounds | None = None
+    outputs: Bounds | None = None
+    delta_u: Bounds | None = None
+    polytopes: tuple = ()
+
+
+@dataclass(frozen=True)
+class Penalty:
+    """``Σ_{k ∈ steps} (v_k − r)' W (v_k − r)``.
+
+    ``reference`` is a fixed vector (zeros when none was given) unless
+    ``free`` is true, in which case r is part of θ (constant over the horizon).
+    """
+
+    weight: np.ndarray
+    steps: StepRange
+    reference: np.ndarray
+    free: bool = False
+
+
+@dataclass(frozen=True)
+class Objective:
+    """Stage penalties on states, outputs, inputs and Δu, and the terminal weight.
+
+    ``terminal`` weighs ``x_N − r_x`` (r_x the state reference); ``terminal_source``
+    records whether it was ``"given"`` or computed as ``"lqr"`` (discrete Riccati).
+    """
+
+    norm: int = 2
+    states: Penalty | None = None
+    outputs: Penalty | None = None
+    inputs: Penalty | None = None
+    delta_u: Penalty | None = None
+    terminal: np.ndarray | None = None
+    terminal_source: str | None = None
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One entry of θ.
+
+    ``kind`` is ``"state"`` (index into x), ``"input_prev"`` (index into u) or
+    ``"reference"`` with ``signal`` one of ``"states"``, ``"outputs"``,
+    ``"inputs"`` and ``index`` into that signal.
+    """
+
+    name: str
+    lb: float
+    ub: float
+    kind: str
+    index: int
+    signal: str = ""
+    unit: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A fully resolved LTI MPC problem (see the module docstring for its math).
+
+    Compared and hashed by identity (it holds arrays); ``source_sha256`` identifies the file.
+    """
+
+    name: str
+    model: LTIModel
+    constraints: Constraints
+    objective: Objective
+    horizon: int
+    parameters: tuple
+    source: str = ""
+    source_sha256: str = ""
+    description: str = ""
+    extra: dict = field(default_factory=dict)
+
+    kind = "lti-quadratic"
+
+    # -- derived -------------------------------------------------------------
+    @property
+    def delta_u_form(self) -> bool:
+        """True when Δu is bounded or penalised: u_prev is then a parameter."""
+        return any(p.kind == "input_prev" for p in self.parameters)
+
+    @property
+    def theta_names(self) -> tuple:
+        return tuple(p.name for p in self.parameters)
+
+    @property
+    def theta_lb(self) -> np.ndarray:
+        return np.array([p.lb for p in self.parameters], dtype=float)
+
+    @property
+    def theta_ub(self) -> np.ndarray:
+        return np.array([p.ub for p in self.parameters], dtype=float)
+
+    @property
+    def n_theta(self) -> int:
+        return len(self.parameters)
+
+    def split_theta(self, theta) -> dict:
+        """Split θ into ``x0``, ``u_prev`` and the references ``r_states``, ``r_outputs``, ``r_inputs``.
+
+        Fixed references come from the objective; free ones from θ.
+        """
+        theta = as_vector(theta, self.n_theta, name="theta")
+        m = self.model
+        out = {"x0": np.zeros(m.n_x), "u_prev": np.zeros(m.n_u)}
+        for sig, n in (("states", m.n_x), ("outputs", m.n_y), ("inputs", m.n_u)):
+            pen = getattr(self.objective, sig)
+            out[f"r_{sig}"] = np.array(pen.reference, dtype=float) if pen is not None else np.zeros(n)
+        for value, p in zip(theta, self.parameters):
+            if p.kind == "state":
+                out["x0"][p.index] = value
+            elif p.kind == "input_prev":
+                out["u_prev"][p.index] = value
+            else:
+                out[f"r_{p.signal}"][p.index] = value
+        return out
+
+
+def sha256_bytes(data: bytes) -> str:
+    """Hex SHA-256 of a file's bytes (the ``SOURCE_SHA256`` of exports)."""
+    return hashlib.sha256(data).hexdigest()

@@ -1,0 +1,228 @@
+"""The two small solvers the explorer calls: an LDP feasibility test and LPs.
+
+* :class:`FeasibilityTest` decides, for unit rows G t ≤ g, whether the
+  polyhedron is empty, lower-dimensional or full-dimensional.  It solves
+  least-distance problems min ½‖t‖² s.t. G t ≤ g − δ with DAQP
+  (ALGORITHMS.md (a)3, (a)7: PD solves the candidate test as an LDP, and
+  per-call overhead decides speed: ~10 µs against ~300 µs for a HiGHS LP).
+  Anything DAQP does not settle cleanly goes to a HiGHS Chebyshev LP.
+* :class:`LinearPrograms` keeps one reusable ``highspy.Highs`` object for the
+  true LPs: Chebyshev balls, redundancy tests and the feasibility LP in (z, θ).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from contextlib import contextmanager
+
+import daqp
+import highspy
+import numpy as np
+
+INF = highspy.kHighsInf
+
+EMPTY, LOWDIM, FULL = 0, 1, 2
+
+
+@contextmanager
+def _silenced_stdout():
+    """Send file descriptor 1 to /dev/null: HiGHS prints its banner from C++ when
+    constructed, before ``output_flag`` can be set, which would corrupt ``--json`` output."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):  # no real stdout (embedded interpreter): nothing to protect
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def new_highs() -> "highspy.Highs":
+    """A silent HiGHS instance."""
+    with _silenced_stdout():
+        h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    return h
+
+
+class LinearPrograms:
+    """Dense LPs on one reusable HiGHS instance (output switched off)."""
+
+    def __init__(self):
+        self.h = new_highs()
+        self.h.setOptionValue("output_flag", False)
+        self.count = 0
+
+    def _pass(self, cost, lo, up, A, rlo, rup, maximize: bool):
+        """Load the LP  opt cost'x  s.t. rlo ≤ A x ≤ rup, lo ≤ x ≤ up (A dense)."""
+        h = self.h
+        lp = highspy.HighsLp()
+        nrow, ncol = A.shape
+        lp.num_col_, lp.num_row_ = ncol, nrow
+        lp.col_cost_ = np.asarray(cost, float)
+        lp.col_lower_ = np.asarray(lo, float)
+        lp.col_upper_ = np.asarray(up, float)
+        lp.row_lower_ = np.asarray(rlo, float)
+        lp.row_upper_ = np.asarray(rup, float)
+        lp.sense_ = highspy.ObjSense.kMaximize if maximize else highspy.ObjSense.kMinimize
+        mat = lp.a_matrix_
+        mat.format_ = highspy.MatrixFormat.kRowwise
+        mat.num_col_, mat.num_row_ = ncol, nrow
+        mat.start_ = np.arange(0, nrow * ncol + 1, ncol, dtype=np.int32)
+        mat.index_ = np.tile(np.arange(ncol, dtype=np.int32), nrow)
+        mat.value_ = np.ascontiguousarray(A, float).ravel()
+        h.clearSolver()
+        h.passModel(lp)
+
+    def _run(self):
+        self.count += 1
+        self.h.run()
+        st = self.h.getModelStatus()
+        if st != highspy.HighsModelStatus.kOptimal:
+            return None, None
+        return self.h.getInfo().objective_function_value, np.array(self.h.getSolution().col_value)
+
+    def chebyshev(self, G: np.ndarray, g: np.ndarray, cap: float = 1.0):
+        """Largest ball in {x : G x ≤ g} (rows of any norm), radius ≤ cap.
+
+        Returns (radius, centre); radius may be negative (the system is empty
+        by that margin).  ``(None, None)`` if HiGHS fails.
+        """
+        m, p = G.shape
+        nrm = np.linalg.norm(G, axis=1)
+        A = np.column_stack([G, nrm])
+        cost = np.zeros(p + 1)
+        cost[-1] = 1.0
+        lo = np.full(p + 1, -INF)
+        up = np.full(p + 1, INF)
+        up[-1] = cap
+        # r is bounded below so the LP stays bounded even when G has no rows.
+        lo[-1] = -1e6
+        self._pass(cost, lo, up, A, np.full(m, -INF), g, maximize=True)
+        obj, x = self._run()
+        if obj is None:
+            return None, None
+        return float(obj), x[:p]
+
+    def feasible_point(self, Aineq, bineq, Aeq, beq, Gt, gt, n: int):
+        """max s s.t. Aineq x + s ≤ bineq, Aeq x = beq, Gt x + s ≤ gt, s ≤ 1.
+
+        x = (z, t); returns (s, x) or (None, None).  s ≥ 0 means feasible.
+        """
+        rows = [np.column_stack([Aineq, np.ones(len(bineq))]),
+                np.column_stack([Aeq, np.zeros(len(beq))]),
+                np.column_stack([Gt, np.ones(len(gt))])]
+        A = np.vstack(rows)
+        rup = np.concatenate([bineq, beq, gt])
+        rlo = np.concatenate([np.full(len(bineq), -INF), beq, np.full(len(gt), -INF)])
+        ncol = A.shape[1]
+        cost = np.zeros(ncol)
+        cost[-1] = 1.0
+        lo = np.full(ncol, -INF)
+        up = np.full(ncol, INF)
+        lo[-1], up[-1] = -1e6, 1.0
+        self._pass(cost, lo, up, A, rlo, rup, maximize=True)
+        obj, x = self._run()
+        if obj is None:
+            return None, None
+        return float(obj), x[:-1]
+
+    def max_linear(self, c: np.ndarray, G: np.ndarray, g: np.ndarray, cap: float) -> float:
+        """max cᵀx s.t. G x ≤ g, cᵀx ≤ cap (``cap`` if HiGHS fails)."""
+        A = np.vstack([G, c[None, :]])
+        rup = np.concatenate([g, [cap]])
+        p = c.size
+        self._pass(c, np.full(p, -INF), np.full(p, INF), A, np.full(A.shape[0], -INF), rup, maximize=True)
+        obj, _ = self._run()
+        return cap if obj is None else float(obj)
+
+    def nonredundant(self, G: np.ndarray, g: np.ndarray, check: np.ndarray, tol: float):
+        """Indices among ``check`` of rows that are NOT redundant in G t ≤ g.
+
+        Row i is redundant when max G_i t over the other remaining rows is
+        ≤ g_i + tol.  Redundant rows are dropped as they are found (removing a
+        redundant row never changes the set), so mutually redundant copies go
+        one at a time.  One model is loaded and modified in place, so each test
+        is a warm-started simplex solve.
+        """
+        m, p = G.shape
+        if not len(check):
+            return np.zeros(0, int)
+        self._pass(np.zeros(p), np.full(p, -INF), np.full(p, INF), G, np.full(m, -INF), g, maximize=True)
+        h = self.h
+        cols = np.arange(p, dtype=np.int32)
+        kept = []
+        for i in check:
+            h.changeColsCost(p, cols, G[i])
+            # Relaxing the row by 1 keeps the LP bounded; the answer only
+            # matters up to g_i + tol.
+            h.changeRowBounds(int(i), -INF, float(g[i]) + 1.0)
+            obj, _ = self._run()
+            if obj is not None and obj <= g[i] + tol:
+                h.changeRowBounds(int(i), -INF, INF)  # drop it for good
+            else:
+                h.changeRowBounds(int(i), -INF, float(g[i]))
+                kept.append(int(i))
+        return np.asarray(kept, int)
+
+
+class FeasibilityTest:
+    """Empty / lower-dimensional / full-dimensional test of unit rows G t ≤ g.
+
+    Parameters
+    ----------
+    shrink : radius a ball must have for FULL (all rows tightened by it).
+    slack : rows relaxed by this for the non-emptiness test.
+    lps : :class:`LinearPrograms` used as fallback.
+    """
+
+    def __init__(self, shrink: float, slack: float, lps: LinearPrograms):
+        self.shrink = shrink
+        self.slack = slack
+        self.lps = lps
+        self.calls = 0
+        self.fallbacks = 0
+        # DAQP's primal tolerance must sit well below the shrink, otherwise a
+        # "feasible" tightened system could still be lower-dimensional.
+        self.settings = dict(primal_tol=min(1e-10, 1e-3 * shrink), iter_limit=2000)
+        self._eye = {}
+
+    def _ldp(self, G, g):
+        p = G.shape[1]
+        eye = self._eye.get(p)
+        if eye is None:
+            eye = self._eye[p] = np.eye(p)
+        self.calls += 1
+        _, _, flag, _ = daqp.solve(eye, np.zeros(p), G, g, **self.settings)
+        return flag
+
+    def test(self, G: np.ndarray, g: np.ndarray) -> int:
+        """Classify {t : G t ≤ g}; rows must have unit norm (none zero)."""
+        if G.shape[0] == 0:
+            return FULL
+        G = np.ascontiguousarray(G)
+        flag = self._ldp(G, g - self.shrink)
+        if flag in (1, 2):
+            return FULL
+        if flag == -1:
+            flag = self._ldp(G, g + self.slack)
+            if flag in (1, 2):
+                return LOWDIM
+            if flag == -1:
+                return EMPTY
+        # DAQP cycled or hit a limit: ask HiGHS for the Chebyshev radius.
+        self.fallbacks += 1
+        r, _ = self.lps.chebyshev(G, g, cap=1.0)
+        if r is None:
+            return EMPTY
+        if r > self.shrink:
+            return FULL
+        return LOWDIM if r >= -self.slack else EMPTY

@@ -1,0 +1,176 @@
+"""From an active set to a :class:`~empc_cli.program.CriticalRegion`.
+
+Only stored sets get an H-representation and a law (ALGORITHMS.md (a)7).
+Redundant rows are removed with as few solves as possible (ALGORITHMS.md (e)):
+
+1. zero rows (settled by their constant, already done by the caller);
+2. parallel rows by a quantised hash, keeping the tightest;
+3. the box test: aᵀt ≤ b is implied by [−1, 1]^p when ‖a‖₁ ≤ b;
+4. a ray-shooting certificate: from the Chebyshev centre, the first row hit
+   along a direction is a facet, so it needs no solve;
+5. one test for each row that is still undecided: is {other rows, row i
+   violated by ε} non-empty?  By default a DAQP least-distance problem with the
+   row's bounds flipped (~10 µs); ``redundancy="highs"`` uses a warm-started
+   HiGHS LP per row instead (~30× slower, same answer).
+
+Rows are tested in scaled t and mapped back to θ at the end.
+"""
+
+from __future__ import annotations
+
+import daqp
+import numpy as np
+
+from empc_cli.program import CriticalRegion
+
+#: A row is redundant if the others allow it to exceed its bound by ≤ this.
+REDUNDANT = 1e-9
+#: Quantum for the parallel-row hash (rows have unit norm).
+HASH_QUANTUM = 1e-9
+_BIG = 1e30
+
+
+def _merge_parallel(G, g):
+    """Indices keeping the tightest of each group of (quantised) equal rows.
+
+    Rows are visited in order, so on ties the earlier row (box rows come
+    first) is kept.
+    """
+    keys = np.round(G / HASH_QUANTUM).astype(np.int64)
+    best = {}
+    for i in range(G.shape[0]):
+        key = keys[i].tobytes()
+        j = best.get(key)
+        if j is None or g[i] < g[j] - 1e-15:
+            best[key] = i
+    return np.array(sorted(best.values()), dtype=int)
+
+
+def _ray_certified(G, g, centre, dirs):
+    """Rows hit first (and alone) by a ray from the interior ``centre``."""
+    slack = g - G @ centre
+    speed = G @ dirs.T  # (rows, directions)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        steps = np.where(speed > 1e-12, slack[:, None] / speed, np.inf)
+    if steps.shape[0] < 2:
+        return set(range(steps.shape[0]))
+    part = np.partition(steps, 1, axis=0)
+    first = np.argmin(steps, axis=0)
+    # A near-tie means the ray hits an intersection of facets: certify nothing.
+    clear = np.isfinite(part[0]) & (part[1] - part[0] > 1e-7 * np.maximum(1.0, part[0]))
+    return set(int(i) for i in first[clear])
+
+
+def _nonredundant_daqp(G, g, centre, check, lps):
+    """Rows among ``check`` that are not redundant (DAQP feasibility tests)."""
+    m, p = G.shape
+    bup = g.astype(float).copy()
+    blo = np.full(m, -_BIG)
+    eye, f = np.eye(p), -centre
+    settings = dict(primal_tol=1e-11, iter_limit=2000)
+    kept, removed = [], []
+    for i in check:
+        # {others, G_i t ≥ g_i + ε}: non-empty ⇔ row i cuts something off.
+        bup[i], blo[i] = _BIG, g[i] + REDUNDANT
+        _, _, flag, _ = daqp.solve(eye, f, G, bup, blo, **settings)
+        if flag == -1:
+            blo[i] = -_BIG  # redundant: drop it for good (bup stays +∞)
+            removed.append(int(i))
+            continue
+        if flag not in (1, 2):
+            # DAQP undecided: one HiGHS LP over the rows still present.
+            live = np.flatnonzero(bup < _BIG)
+            others = live[live != i]
+            if lps.max_linear(G[i], G[others], g[others], float(g[i]) + 1.0) <= g[i] + REDUNDANT:
+                blo[i] = -_BIG
+                removed.append(int(i))
+                continue
+        bup[i], blo[i] = g[i], -_BIG
+        kept.append(int(i))
+    return np.asarray(kept, int)
+
+
+def minimal_rows(G, g, nbox, centre, lps, method="daqp"):
+    """Irredundant subsystem of unit rows G t ≤ g (the first ``nbox`` are the box).
+
+    ``centre`` must be an interior point (the Chebyshev centre).  Returns the
+    index array into G.
+    """
+    idx = _merge_parallel(G, g)
+    boxred = (idx >= nbox) & (np.abs(G[idx]).sum(axis=1) <= g[idx] + REDUNDANT)
+    idx = idx[~boxred]
+    Gs, gs = G[idx], g[idx]
+    p = G.shape[1]
+    dirs = np.vstack([Gs, np.eye(p), -np.eye(p)])
+    sure = _ray_certified(Gs, gs, centre, dirs)
+    check = np.array([i for i in range(len(idx)) if i not in sure], dtype=int)
+    if method == "highs":
+        kept = lps.nonredundant(Gs, gs, check, REDUNDANT)
+    else:
+        kept = _nonredundant_daqp(Gs, gs, centre, check, lps)
+    final = np.array(sorted(sure | set(int(i) for i in kept)), dtype=int)
+    return idx[final]
+
+
+def _to_theta(sp, G, g):
+    """Rows G t ≤ g as unit rows in the free θ block: t = (θ_f − mid_f)/half_f."""
+    D = sp.half[sp.free]
+    Hf = G / D
+    h = g + Hf @ sp.mid[sp.free]
+    nrm = np.linalg.norm(Hf, axis=1)
+    return Hf / nrm[:, None], h / nrm
+
+
+def build_region(sp, ev, explorer, act: tuple, lps, method="daqp") -> CriticalRegion:
+    """The critical region of stored active set ``act`` in original θ units."""
+    _, payload = explorer.classify(act)
+    arr, G, g, X = payload
+    # Box rows first: the box test assumes they are part of the system.
+    isbox = _matches_any(G, sp.TG[: 2 * sp.pf])
+    order = np.argsort(~isbox, kind="stable")
+    G, g = G[order], g[order]
+    nbox = int(isbox.sum())
+
+    free, mid, half = sp.free, sp.mid, sp.half
+    p, D = mid.size, half[free]
+    # Chebyshev ball in θ units; redundant rows do not change it, so it is
+    # computed on the full system and its centre serves the ray test too.
+    Hall, hall = _to_theta(sp, G, g)
+    r, cf = lps.chebyshev(Hall, hall, cap=np.inf)
+    if r is None or r <= 0:
+        r, ct = lps.chebyshev(G, g, cap=1.0)
+        cf = mid[free] + D * ct
+        r = float(r * D.min())
+    centre_t = (cf - mid[free]) / D
+    keep = minimal_rows(G, g, nbox, centre_t, lps, method)
+    Hf, hr = _to_theta(sp, G[keep], g[keep])
+    Hth = np.zeros((Hf.shape[0], p))
+    Hth[:, free] = Hf
+
+    Z, Lam = ev.law(arr, X)
+    K = np.zeros((sp.n, p))
+    K[:, free] = Z[:, 1:] / D
+    k = Z[:, 0] - K[:, free] @ mid[free]
+    # Multipliers of the original rows: the representative carries the merged
+    # row's multiplier, scaled back by its norm ‖A_r‖.
+    Lk = np.zeros((len(arr), p))
+    Lk[:, free] = Lam[:, 1:] / D
+    lk = Lam[:, 0] - Lk[:, free] @ mid[free]
+    Lk /= sp.scale[arr, None]
+    lk /= sp.scale[arr]
+    active = tuple(sp.groups[i][0] for i in arr)  # merged rows are ordered by representative
+    point = mid.copy()
+    point[free] = cf
+    extra = {
+        "multipliers": (Lk, lk),
+        "duplicate_active": tuple(sorted(j for i in arr for j in sp.groups[i][1:])),
+        "fixed_parameters": tuple(int(i) for i in np.setdiff1d(np.arange(p), free)),
+    }
+    return CriticalRegion(Hth, hr, K, k, active, point, float(r), extra)
+
+
+def _matches_any(G, B):
+    """Rows of G equal (to 1e-12) to some row of B."""
+    if B.shape[0] == 0 or G.shape[0] == 0:
+        return np.zeros(G.shape[0], bool)
+    return (np.abs(G[:, None, :] - B[None, :, :]).max(axis=2) <= 1e-12).any(axis=1)

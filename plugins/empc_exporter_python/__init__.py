@@ -1,0 +1,37 @@
+"""The ``python`` exporter: a partition → one standalone numpy-only module.
+
+``export(partition, options)`` returns ``{"<name>.py": bytes}``; the core
+writes it. The module defines ``<name>(x, *, tol=TOL)`` — the paper's
+sequential search (Algorithm 1 for ``first-region``, Algorithm 2 for ``obj``) —
+plus descriptive constants (``PARAMETERS``, ``INPUTS``, ``TIEBREAK``, ``TOL``,
+``N_REGIONS``, ``SOURCE_SHA256``, ``EMPC_VERSION``). See :mod:`.codegen`.
+"""
+
+from __future__ import annotations
+
+from empc_cli import __version__
+from empc_cli.plugin_api import Capabilities, ExportOptions
+
+from .codegen import RESERVED, TIEBREAKS, check_name, render, sanitize
+
+__all__ = ["PythonExporter", "exporter", "render", "sanitize", "check_name", "RESERVED"]
+
+
+class PythonExporter:
+    """Generates ``<name>.py``: numpy data at module level and one evaluator function."""
+
+    name = "python"
+    version = __version__
+    capabilities = Capabilities(
+        targets=frozenset({"python"}),
+        tiebreaks=frozenset(TIEBREAKS),
+        requires=("numpy",),
+        notes="standalone module; imports numpy and math only; division-free evaluation",
+    )
+
+    def export(self, partition, options: ExportOptions) -> dict:
+        """``{f"{options.name}.py": source bytes}`` (UTF-8); deterministic for equal input."""
+        return {f"{options.name}.py": render(partition, options).encode("utf-8")}
+
+
+exporter = PythonExporter()

@@ -1,0 +1,381 @@
+"""Render a :class:`~empc_cli.partition.Partition` as a standalone Python module.
+
+The generated module needs only numpy (and math). It holds the partition's data
+as module-level numpy arrays (built once, at import) and one public function,
+named after the problem, that implements the paper's sequential search:
+
+* ``first-region`` — Algorithm 1: the first region (in partition order) that
+  contains θ;
+* ``obj`` — Algorithm 2: among all regions that contain θ, the one of least
+  cost J_i(θ), ties to the lower index.
+
+Containment is "every row of ``H_i θ − h_i`` is ≤ tol", computed on the same
+stacked arrays as :meth:`Partition.containing` (``np.logical_and.reduceat``
+over the row comparisons is exactly ``max(...) ≤ tol``, NaN included, and about
+twice as fast as ``np.maximum.reduceat``); costs are evaluated with the same
+expression as :meth:`Region.cost`. So the generated function picks the region
+:meth:`Partition.select` picks. The evaluation path is division-free.
+
+Safety
+------
+Parameter, input and problem names, units and the source path come from user
+YAML. They reach the generated code only as ``repr()`` of a ``str`` (inside
+string literals), and the docstring only after :func:`sanitize` (which keeps
+``[A-Za-z0-9_.\\-/ ]`` and drops everything else). The problem name becomes the
+function name, so it must be a plain ASCII identifier that does not clash with
+anything the module defines or uses (:data:`RESERVED`).
+
+Determinism
+-----------
+Floats are written with ``repr(float(x))`` (shortest round-trip, so the data is
+exact), the layout is fixed and nothing depends on time, paths or dict order:
+the same partition and options give byte-identical output.
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+import re
+import textwrap
+
+import numpy as np
+
+from empc_cli import __version__ as EMPC_GENERATOR_VERSION
+
+TIEBREAKS = ("first-region", "obj")
+
+#: Names the generated module defines at module level or looks up globally
+#: (builtins included). The problem name becomes a module-level function, so it
+#: must not be one of these (``tests/test_exporter_python.py`` checks the list
+#: covers every global name the generated code uses).
+RESERVED = frozenset({
+    # imports
+    "np", "math",
+    # public constants
+    "PROBLEM", "PARAMETERS", "INPUTS", "N_PARAMETERS", "N_INPUTS", "N_REGIONS",
+    "TIEBREAK", "TOL", "SOURCE_SHA256", "EMPC_VERSION",
+    # private data and helpers
+    "_H", "_h", "_OFFSETS", "_STARTS", "_F", "_G", "_GAMMA", "_ALPHA", "_BETA",
+    "_SHAPE_ERROR", "_as_theta",
+    # builtins used by the generated code
+    "ValueError", "int", "str",
+})
+
+_WIDTH = 96
+_UNSAFE = re.compile(r"[^A-Za-z0-9_.\-/ ]")
+
+
+def sanitize(text) -> str:
+    """``text`` with every character outside ``[A-Za-z0-9_.\\-/ ]`` removed (for docstrings/comments)."""
+    return _UNSAFE.sub("", str(text))
+
+
+def check_name(name) -> str:
+    """Validate the problem name used as the module's function name; return it."""
+    if not isinstance(name, str) or not name.isidentifier() or not name.isascii():
+        raise ValueError(f"python exporter: problem name {name!r} is not a valid (ASCII) Python identifier")
+    if keyword.iskeyword(name):
+        raise ValueError(f"python exporter: problem name {name!r} is a Python keyword")
+    if name in RESERVED or (name.startswith("__") and name.endswith("__")):
+        raise ValueError(f"python exporter: problem name {name!r} clashes with a name the generated module "
+                         f"defines or uses; rename the problem")
+    return name
+
+
+def _num(x) -> str:
+    x = float(x)
+    if math.isnan(x):
+        return "math.nan"
+    if math.isinf(x):
+        return "math.inf" if x > 0 else "-math.inf"
+    return repr(x)
+
+
+def _wrapped(tokens, indent: str) -> list:
+    """``tokens`` joined by ", " (each followed by a comma), wrapped at a fixed width."""
+    if not tokens:
+        return []
+    text = ", ".join(tokens) + ","
+    return textwrap.wrap(text, width=_WIDTH, initial_indent=indent, subsequent_indent=indent,
+                         break_long_words=False, break_on_hyphens=False)
+
+
+def _row(values, indent: str) -> list:
+    """One 1-D row as ``[a, b, c],`` (wrapped if long)."""
+    inner = ", ".join(_num(v) for v in values)
+    line = f"{indent}[{inner}],"
+    if len(line) <= _WIDTH:
+        return [line]
+    return [f"{indent}["] + _wrapped([_num(v) for v in values], indent + "    ") + [f"{indent}],"]
+
+
+def _array(name: str, blocks, shape, dtype: str = "np.float64") -> str:
+    """``name = np.array([...], dtype=...).reshape(shape)`` from pre-rendered ``blocks`` of lines."""
+    lines = [f"{name} = np.array(["]
+    for block in blocks:
+        lines.extend(block)
+    shape_txt = ", ".join(str(int(s)) for s in shape)
+    if len(shape) == 1:
+        shape_txt += ","
+    lines.append(f"], dtype={dtype}).reshape(({shape_txt}))")
+    lines.append(f"{name}.flags.writeable = False")
+    return "\n".join(lines)
+
+
+def _per_region(name: str, arrays, shape) -> str:
+    """An array whose first axis is the region index; each region under a ``# region i`` comment."""
+    blocks = []
+    for i, a in enumerate(arrays):
+        a = np.asarray(a, dtype=float)
+        block = [f"    # region {i}"]
+        if a.ndim == 0:
+            block.append(f"    {_num(a)},")
+        elif a.ndim == 1:
+            block.extend(_row(a, "    "))
+        else:
+            block.append("    [")
+            for r in a:
+                block.extend(_row(r, "        "))
+            block.append("    ],")
+        blocks.append(block)
+    return _array(name, blocks, shape)
+
+
+def _region_data(partition):
+    """Validated per-region arrays: H, h, F, g, gamma, alpha, beta (float64)."""
+    p, nu = partition.n_theta, partition.n_u
+    out = []
+    for i, r in enumerate(partition.regions):
+        H = np.asarray(r.H, dtype=float)
+        h = np.asarray(r.h, dtype=float)
+        F = np.asarray(r.F, dtype=float)
+        g = np.asarray(r.g, dtype=float)
+        gamma = np.asarray(r.gamma, dtype=float)
+        alpha = np.asarray(r.alpha, dtype=float)
+        beta = float(r.beta)
+        if H.size == 0 and h.size == 0:
+            H, h = H.reshape(0, p), h.reshape(0)
+        checks = (("H", H, (h.shape[0] if h.ndim == 1 else -1, p)), ("h", h, (H.shape[0],)), ("F", F, (nu, p)),
+                  ("g", g, (nu,)), ("gamma", gamma, (p, p)), ("alpha", alpha, (p,)))
+        for label, arr, shape in checks:
+            if arr.shape != shape:
+                raise ValueError(f"python exporter: region {i}: {label} has shape {arr.shape}, expected {shape} "
+                                 f"({p} parameters, {nu} inputs)")
+        out.append((H, h, F, g, gamma, alpha, beta))
+    return out
+
+
+def _docstring(partition, options, names, inputs, n_regions) -> str:
+    meta = partition.metadata or {}
+    units = meta.get("units") or {}
+    if not isinstance(units, dict):
+        units = {}
+    fn = options.name
+
+    def listing(label, seq, const):
+        rows = []
+        width = min(max((len(sanitize(n)) for n in seq), default=0), 24)
+        for j, n in enumerate(seq):
+            shown = sanitize(n)
+            unit = units.get(n)
+            text = f"    {label}[{j}]  {shown.ljust(width)}"
+            if unit is not None and sanitize(unit).strip():
+                text += f"  [{sanitize(unit).strip()}]"
+            if shown != n:
+                text += f"  (name shown sanitised, exact name in {const}[{j}])"
+            rows.append(text.rstrip())
+        return rows or ["    (none)"]
+
+    if options.tiebreak == "obj":
+        rule = [
+            "Algorithm 2 (sequential search with tiebreaks): of all regions containing x,",
+            "the one of least cost J_i(x) = x' gamma_i x + alpha_i' x + beta_i (ties go to",
+            "the lower region index).",
+        ]
+    else:
+        rule = [
+            "Algorithm 1 (sequential search): the first region containing x, in partition",
+            "order. Meant for continuous laws, where every containing region gives the same u.",
+        ]
+    source = sanitize(meta.get("source") or "").strip() or "(unknown)"
+    sha = sanitize(options.source_sha256 or "").strip() or "(unknown)"
+    version = meta.get("empc_version")
+    version = sanitize(version).strip() if version is not None else ""
+    lb = np.asarray(partition.theta_lb, dtype=float).reshape(-1)
+    ub = np.asarray(partition.theta_ub, dtype=float).reshape(-1)
+    example = []
+    for j in range(len(names)):
+        mid = 0.0
+        if j < lb.size and j < ub.size and math.isfinite(lb[j]) and math.isfinite(ub[j]):
+            mid = float(lb[j] + ub[j]) * 0.5
+        example.append(_num(mid))
+    lines = [
+        f"Explicit MPC law {fn}: a standalone evaluator generated by empc.",
+        "",
+        f"u = {fn}(x) applies the piecewise-affine law u = F_i x + g_i of the region",
+        "R_i = {x : H_i x <= h_i} selected by",
+        *rule,
+        "x lies in R_i when max(H_i x - h_i) <= tol (default TOL). Outside every region",
+        "the result is all NaN (the MPC problem is infeasible there).",
+        "",
+        "Parameters x, in this order:",
+        *listing("x", names, "PARAMETERS"),
+        "",
+        "Inputs u, in this order:",
+        *listing("u", inputs, "INPUTS"),
+        "",
+        f"Tiebreak:   {options.tiebreak}",
+        f"Tolerance:  {_num(options.tolerance)}",
+        f"Regions:    {n_regions}",
+        f"Source:     {source}",
+        f"SHA-256:    {sha}",
+        f"Solved by:  empc {version or '(unknown)'}",
+        "",
+        "Usage::",
+        "",
+        f"    from {fn} import {fn}",
+        f"    u = {fn}([{', '.join(example)}])",
+        "",
+        "Needs only numpy. Division-free evaluation: additions, multiplications and",
+        "comparisons only.",
+    ]
+    return '"""' + "\n".join(lines) + '\n"""'
+
+
+_FUNCTION_FIRST = '''
+def {fn}(x, *, tol=TOL):
+    """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
+
+    x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
+    1-D or column (p x 1) array. Returns all NaN when no region contains x.
+    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    """
+    theta = _as_theta(x)
+    hits = np.flatnonzero(np.logical_and.reduceat(_H @ theta - _h <= tol, _STARTS))
+    if hits.size == 0:
+        return np.full(N_INPUTS, np.nan)
+    i = hits[0]
+    return _F[i] @ theta + _G[i]
+'''
+
+_FUNCTION_OBJ = '''
+def {fn}(x, *, tol=TOL):
+    """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
+
+    x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
+    1-D or column (p x 1) array. Returns all NaN when no region contains x.
+    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    """
+    theta = _as_theta(x)
+    hits = np.flatnonzero(np.logical_and.reduceat(_H @ theta - _h <= tol, _STARTS))
+    if hits.size == 0:
+        return np.full(N_INPUTS, np.nan)
+    i = hits[0]
+    if hits.size > 1:
+        costs = [theta @ _GAMMA[j] @ theta + _ALPHA[j] @ theta + _BETA[j] for j in hits]
+        i = hits[int(np.argmin(costs))]
+    return _F[i] @ theta + _G[i]
+'''
+
+_AS_THETA = '''
+def _as_theta(x):
+    """x as a 1-D float64 array of length N_PARAMETERS (ValueError otherwise)."""
+    theta = np.asarray(x, dtype=np.float64)
+    if theta.ndim == 2 and (theta.shape[1] == 1 or theta.shape[0] == 1):
+        theta = theta.reshape(-1)
+    elif theta.ndim == 0 and N_PARAMETERS == 1:
+        theta = theta.reshape(1)
+    if theta.shape != (N_PARAMETERS,):
+        raise ValueError(_SHAPE_ERROR + str(theta.shape))
+    return theta
+'''
+
+
+def render(partition, options) -> str:
+    """The generated module's source text for ``partition`` under ``options``."""
+    fn = check_name(options.name)
+    if options.tiebreak not in TIEBREAKS:
+        raise ValueError(f"python exporter: unknown tiebreak {options.tiebreak!r} (supports: {', '.join(TIEBREAKS)})")
+    tol = float(options.tolerance)
+    if not math.isfinite(tol):
+        raise ValueError(f"python exporter: tolerance must be a finite number, got {options.tolerance!r}")
+    names = tuple(str(n) for n in partition.parameter_names)
+    inputs = tuple(str(n) for n in partition.input_names)
+    p, nu = len(names), len(inputs)
+    data = _region_data(partition)
+    M = len(data)
+    obj = options.tiebreak == "obj"
+
+    # Stacked inequalities. A region without rows is all of R^p; it gets the row
+    # 0'θ ≤ +inf so every region owns ≥ 1 row (reduceat needs that).
+    H_blocks, h_blocks, offsets = [], [], [0]
+    for i, (H, h, *_rest) in enumerate(data):
+        if H.shape[0] == 0:
+            H, h = np.zeros((1, p)), np.array([math.inf])
+            note = f"    # region {i} (no inequalities: all parameters)"
+        else:
+            note = f"    # region {i}"
+        H_blocks.append([note] + [line for r in H for line in _row(r, "    ")])
+        h_blocks.append([note] + _wrapped([_num(v) for v in h], "    "))
+        offsets.append(offsets[-1] + H.shape[0])
+    R = offsets[-1]
+
+    meta = partition.metadata or {}
+    version = meta.get("empc_version")
+    version_lit = "None" if version is None else repr(str(version))
+    shape_error = (f"{fn}(x): expected {p} parameter value(s) {names!r} as a list, tuple, "
+                   f"1-D or column array; got an array of shape ")
+
+    parts = [
+        f"# generated by empc {EMPC_GENERATOR_VERSION} \u2014 do not edit",
+        _docstring(partition, options, names, inputs, M),
+        "",
+        "@IMPORTS@",
+        "",
+        f"__all__ = ({fn!r}, 'PROBLEM', 'PARAMETERS', 'INPUTS', 'N_PARAMETERS', 'N_INPUTS', 'N_REGIONS',",
+        "           'TIEBREAK', 'TOL', 'SOURCE_SHA256', 'EMPC_VERSION')",
+        "",
+        f"PROBLEM = {fn!r}",
+        f"PARAMETERS = {names!r}",
+        f"INPUTS = {inputs!r}",
+        f"N_PARAMETERS = {p}",
+        f"N_INPUTS = {nu}",
+        f"N_REGIONS = {M}",
+        f"TIEBREAK = {options.tiebreak!r}",
+        f"TOL = {_num(tol)}",
+        f"SOURCE_SHA256 = {str(options.source_sha256 or '')!r}",
+        f"EMPC_VERSION = {version_lit}",
+        "",
+        f"_SHAPE_ERROR = {shape_error!r}",
+        "",
+        "# Region i is {x : _H[k] @ x <= _h[k] for _OFFSETS[i] <= k < _OFFSETS[i + 1]}.",
+        _array("_H", H_blocks, (R, p)),
+        _array("_h", h_blocks, (R,)),
+        _array("_OFFSETS", [_wrapped([str(o) for o in offsets], "    ")], (M + 1,), dtype="np.intp"),
+        "_STARTS = _OFFSETS[:-1]",
+        "",
+        "# Region i's law: u = _F[i] @ x + _G[i].",
+        _per_region("_F", [d[2] for d in data], (M, nu, p)),
+        _per_region("_G", [d[3] for d in data], (M, nu)),
+    ]
+    if obj:
+        parts += [
+            "",
+            "# Region i's cost: J_i(x) = x @ _GAMMA[i] @ x + _ALPHA[i] @ x + _BETA[i].",
+            _per_region("_GAMMA", [d[4] for d in data], (M, p, p)),
+            _per_region("_ALPHA", [d[5] for d in data], (M, p)),
+            _per_region("_BETA", [d[6] for d in data], (M,)),
+        ]
+    parts += [
+        "",
+        _AS_THETA,
+        (_FUNCTION_OBJ if obj else _FUNCTION_FIRST).format(fn=fn),
+    ]
+    text = "\n".join(parts)
+    head, body = text.split("@IMPORTS@", 1)  # the first one is ours: the docstring is sanitised
+    # math is imported only when the data holds an inf or NaN literal.
+    imports = "import math\n\nimport numpy as np" if re.search(r"\bmath\.", body) else "import numpy as np"
+    text = head + imports + body
+    text = re.sub(r"\n{3,}", "\n\n\n", text).rstrip("\n") + "\n"
+    return text

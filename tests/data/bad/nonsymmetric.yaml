@@ -1,0 +1,10 @@
+# expect: objective.states.weight: not symmetric
+model:
+  A: [[1, 1], [0, 1]]
+  B: [[0.5], [1]]
+objective:
+  states:
+    weight: [[1, 0.5], [0, 1]]   # <-- here
+  inputs: {weight: 1}
+horizon: 10
+parameters: {x1: [-5, 5], x2: [-5, 5]}
