@@ -141,3 +141,22 @@ def test_generated_module_standalone(workdir, cli):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=workdir)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+BAD = sorted((Path(__file__).parent / "data" / "bad").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("bad", BAD, ids=[p.stem for p in BAD])
+def test_every_malformed_file_exits_2_in_one_line(workdir, cli, bad):
+    """Each malformed problem: exit 2, one line naming file and field, no traceback, out/ untouched."""
+    expect = bad.read_text(encoding="utf-8", errors="replace").splitlines()[0]
+    field = expect.split("expect:", 1)[1].strip().split(":")[0] if "expect:" in expect else ""
+    res = cli("solve", bad)
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("error: ") and bad.name in lines[0]
+    if field:
+        assert field in lines[0], (field, lines[0])
+    assert "Traceback" not in res.output
+    assert not (workdir / "out").exists()
