@@ -93,26 +93,8 @@ __all__ = [
 
 # ----------------------------------------------------------------- θ → signals
 def theta_maps(problem: Problem) -> dict:
-    """Affine maps from θ to ``x0``, ``u_prev``, ``r_states``, ``r_outputs``, ``r_inputs``.
-
-    Returns
-    -------
-    dict
-        ``{key: (M, m)}`` with ``split_theta(θ)[key] == M @ θ + m`` for every θ.
-        Built from :meth:`Problem.split_theta` itself (its value at 0 and at
-        each unit vector), so the semantics are exactly those of the data model.
-    """
-    p = problem.n_theta
-    base = problem.split_theta(np.zeros(p))
-    maps = {}
-    for key, m in base.items():
-        M = np.zeros((m.shape[0], p))
-        for i in range(p):
-            e = np.zeros(p)
-            e[i] = 1.0
-            M[:, i] = problem.split_theta(e)[key] - m
-        maps[key] = (M, np.array(m, dtype=float))
-    return maps
+    """Affine maps from θ to x0, u_prev and the references (see :meth:`Problem.theta_maps`)."""
+    return problem.theta_maps()
 
 
 @dataclass

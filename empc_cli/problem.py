@@ -227,6 +227,25 @@ class Problem:
                 out[f"r_{p.signal}"][p.index] = value
         return out
 
+    def theta_maps(self) -> dict:
+        """Affine maps from θ to ``x0``, ``u_prev``, ``r_states``, ``r_outputs``, ``r_inputs``.
+
+        ``{key: (M, m)}`` with ``split_theta(θ)[key] == M @ θ + m`` for every θ,
+        built from :meth:`split_theta` itself (its value at 0 and at each unit
+        vector), so every consumer shares exactly the data model's semantics.
+        """
+        p = self.n_theta
+        base = self.split_theta(np.zeros(p))
+        maps = {}
+        for key, m in base.items():
+            M = np.zeros((m.shape[0], p))
+            for i in range(p):
+                e = np.zeros(p)
+                e[i] = 1.0
+                M[:, i] = self.split_theta(e)[key] - m
+            maps[key] = (M, np.array(m, dtype=float))
+        return maps
+
 
 def sha256_bytes(data: bytes) -> str:
     """Hex SHA-256 of a file's bytes (the ``SOURCE_SHA256`` of exports)."""

@@ -49,6 +49,11 @@ backend_names = [ep.name for ep in BACKENDS]
 params = pytest.mark.parametrize("bname,cname", [(b, c) for b in backend_names for c in CASES])
 
 
+def params_where(keep):
+    """Parametrise over the backends × the cases for which ``keep(case_name, case)`` holds."""
+    return pytest.mark.parametrize("bname,cname", [(b, c) for b in backend_names for c, case in CASES.items() if keep(c, case)])
+
+
 # ----------------------------------------------------------------- helpers
 def scaling(P: MPQP):
     """free indices, mid, half of the parameter box."""
@@ -245,12 +250,10 @@ def test_overlap_below_one_percent(bname, cname):
     assert multi.mean() <= 0.01, f"{multi.mean():.2%} of uniform samples in more than one region"
 
 
-@params
+@params_where(lambda name, case: case.n_regions is not None or bool(case.laws))
 def test_known_facts(bname, cname):
     case, res = solved(bname, cname)
     P = case.program
-    if case.n_regions is None and not case.laws:
-        pytest.skip("no hand-derived facts for this problem")
     if case.n_regions is not None:
         assert len(res.regions) == case.n_regions
     free, mid, half = scaling(P)
@@ -304,12 +307,11 @@ def brute_force(P: MPQP):
     return out
 
 
-@params
+@params_where(lambda name, case: case.brute and case.program.n_constraints <= 12)
 def test_brute_force_active_sets(bname, cname):
+    """Every active set with |A| ≤ n_z, enumerated (small problems without duplicate rows)."""
     case, res = solved(bname, cname)
     P = case.program
-    if not case.brute or P.n_constraints > 12:
-        pytest.skip("brute force only for small problems without duplicate rows")
     radii = brute_force(P)
     must = {a for a, r in radii.items() if r > 1e-6}
     allowed = {a for a, r in radii.items() if r > 1e-9}
@@ -342,11 +344,9 @@ def test_region_rows_normalised_and_irredundant(bname, cname):
             assert lp.status == 0 and -lp.fun > g[i] + 1e-10, f"row {i} of region {reg.active} is redundant"
 
 
-@params
+@params_where(lambda name, case: not name.startswith("a7"))  # a7: runtime; the others cover it
 def test_deterministic(bname, cname):
     case = CASES[cname]
-    if cname.startswith("a7"):
-        pytest.skip("covered by the smaller problems (runtime)")
     b = _backend(bname)
     r1 = b.solve(case.program, SolveOptions())
     r2 = b.solve(case.program, SolveOptions())

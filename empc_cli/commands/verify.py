@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from pathlib import Path
 from typing import List, Optional
 
@@ -45,7 +47,7 @@ def verify(
     """
     from ..loader import load_problem
     from ..registry import default_registry
-    from ..verify import verify_partition
+    from ..verify import VerifyReport, verify_partition
     from ._resolve import stored_partition
 
     with guarded(debug):
@@ -62,8 +64,13 @@ def verify(
             partition, fresh = stored_partition(problem, out)
             if partition is None:
                 fail(f"{out}/{problem.name}.partition.npz: missing; run `empc solve {problem.source}`")
-            stale = [] if fresh else [f"partition of {problem.name} is stale (the problem changed); run `empc solve`"]
-            module = _check_export(problem, out, stale) if fresh else None
+            if not fresh:  # the law belongs to another version of the problem: nothing to sample
+                reports.append(VerifyReport(name=problem.name, samples=0, solver=solver, stale=[
+                    f"{out}/{problem.name}.partition.npz is stale (the problem changed); "
+                    f"run `empc solve {problem.source}` and `empc export`"]))
+                continue
+            stale = []
+            module = _check_export(problem, out, stale)
             tb = tiebreak or (getattr(module, "TIEBREAK", None) if module is not None else None) or "obj"
             if quiet or json_out:
                 rep = verify_partition(problem, partition, plugin, samples=samples, seed=seed, tiebreak=tb,
@@ -83,10 +90,10 @@ def verify(
             _render(reports)
         for r in reports:
             for msg in r.stale:
-                print(f"error: {msg}", file=__import__('sys').stderr)
+                print(f"error: {msg}", file=sys.stderr)
             for m in r.mismatches[:5]:
                 print(f"error: {r.name}: {m.kind} mismatch at θ={_fmt_theta(m.theta)}: {m.detail}",
-                      file=__import__('sys').stderr)
+                      file=sys.stderr)
         if not all(r.ok for r in reports):
             raise typer.Exit(1)
 

@@ -71,21 +71,6 @@ _CACHE_SIZE = 32
 
 
 # ------------------------------------------------------------------ helpers
-def _theta_maps(problem):
-    """(M, m) with ``split_theta(θ)[key] = M θ + m`` (affine by construction)."""
-    p = problem.n_theta
-    base = problem.split_theta(np.zeros(p))
-    out = {}
-    for key, m in base.items():
-        M = np.zeros((m.shape[0], p))
-        for i in range(p):
-            e = np.zeros(p)
-            e[i] = 1.0
-            M[:, i] = problem.split_theta(e)[key] - m
-        out[key] = (M, np.asarray(m, dtype=float))
-    return out
-
-
 def _sqrt_psd(W, label):
     """L with L'L = (W + W')/2; raises ValueError if W is not positive semidefinite."""
     W = np.asarray(W, dtype=float)
@@ -189,7 +174,7 @@ class _Formulation:
             raise ValueError(f"objective.norm: only the 2-norm is supported, got {problem.objective.norm}")
         self.N, self.nx, self.nu = N, m.n_x, m.n_u
         p = problem.n_theta
-        maps = _theta_maps(problem)
+        maps = problem.theta_maps()
         if p == 0:  # keep a (dummy) parameter so the problem stays parametric
             maps = {k: (np.zeros((M.shape[0], 1)), c) for k, (M, c) in maps.items()}
         self.p = p

@@ -1,0 +1,382 @@
+"""Validate the sections of a problem description and build their objects.
+
+Used by :func:`empc_cli.loader._build` once the top level has been checked:
+``model`` (:func:`_model`, with signal names and units), ``constraints``
+(:func:`_constraints`: bounds, Δu bounds and polytopes), ``objective``
+(:func:`_objective`: penalties, the norm, the strict-convexity check and the
+terminal cost, including the LQR one) and ``parameters`` (:func:`_parameters`:
+the θ vector and its bounds). The field-level checks come from
+:mod:`empc_cli.schema`; every failure is a
+:class:`~empc_cli.errors.ProblemFileError`.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from collections.abc import Mapping
+
+import numpy as np
+
+from .arrays import freeze
+from .errors import ProblemFileError
+from .problem import (
+    Bounds,
+    Constraints,
+    LTIModel,
+    Objective,
+    Parameter,
+    Penalty,
+    Polytope,
+    StepRange,
+)
+from .schema import (
+    _as_list,
+    _check_keys,
+    _describe,
+    _is_seq,
+    _mapping,
+    _matrix,
+    _name,
+    _number,
+    _steps,
+    _vector,
+    _weight,
+)
+
+UNIT_RE = re.compile(r"[^\"'\\\x00-\x1f\x7f]{0,40}\Z")
+
+_MODEL_KEYS = ("sampling_time", "A", "B", "C", "D", "f", "states", "inputs", "outputs")
+_CONSTRAINT_KEYS = ("states", "inputs", "outputs", "delta_u", "polytopes")
+_BOUND_KEYS = ("min", "max", "steps")
+_POLY_KEYS = ("states", "inputs", "rhs", "steps")
+_OBJECTIVE_KEYS = ("norm", "states", "outputs", "inputs", "delta_u", "terminal")
+_PENALTY_KEYS = ("weight", "reference", "steps")
+_DU_PENALTY_KEYS = ("weight", "steps")
+_TERMINAL_KEYS = ("weight",)
+_SIGNAL_ITEM_KEYS = ("name", "unit")
+_PARAM_BOUND_KEYS = ("min", "max")
+
+
+def _signal_names(ctx, raw, path, n, default):
+    """Names (and units) of a signal: ``[a, b]`` or ``[{name: a, unit: m}, ...]``."""
+    if raw is None:
+        return tuple(default), ("",) * n
+    raw = _as_list(raw)
+    if not _is_seq(raw):
+        raise ctx.err(path, f"expected a list of {n} names, got {_describe(raw)}")
+    if len(raw) != n:
+        raise ctx.err(path, f"expected {n} name{'s' if n != 1 else ''}, got {len(raw)}")
+    names, units = [], []
+    for i, item in enumerate(raw):
+        p = path + (i,)
+        unit = ""
+        if isinstance(item, Mapping):
+            _mapping(ctx, item, p)
+            _check_keys(ctx, item, p, _SIGNAL_ITEM_KEYS, ("name",))
+            nm = _name(ctx, item["name"], p + ("name",))
+            if item.get("unit") is not None:
+                unit = item["unit"]
+                if not isinstance(unit, str) or not UNIT_RE.match(unit):
+                    raise ctx.err(p + ("unit",), f"expected a short unit text (≤ 40 printable characters, no quotes or backslashes), got {_describe(unit)}")
+        else:
+            nm = _name(ctx, item, p)
+        if nm in names:
+            raise ctx.err(p, f"duplicate name {nm!r}")
+        names.append(nm)
+        units.append(unit)
+    return tuple(names), tuple(units)
+
+
+def _model(ctx, raw):
+    path = ("model",)
+    m = _mapping(ctx, raw, path)
+    _check_keys(ctx, m, path, _MODEL_KEYS, ("A", "B"))
+    Ts = None
+    if m.get("sampling_time") is not None:
+        Ts = _number(ctx, m["sampling_time"], path + ("sampling_time",))
+        if Ts <= 0:
+            raise ctx.err(path + ("sampling_time",), f"must be positive, got {Ts:g}")
+    A = _matrix(ctx, m["A"], path + ("A",))
+    nx = A.shape[0]
+    if A.shape[1] != nx:
+        raise ctx.err(path + ("A",), f"expected a square matrix, got {A.shape[0]}×{A.shape[1]}")
+    B = _matrix(ctx, m["B"], path + ("B",), nx, None)
+    nu = B.shape[1]
+    C = None if m.get("C") is None else _matrix(ctx, m["C"], path + ("C",), None, nx)
+    ny = nx if C is None else C.shape[0]
+    D = None if m.get("D") is None else _matrix(ctx, m["D"], path + ("D",), ny, nu)
+    f = None if m.get("f") is None else _vector(ctx, m["f"], path + ("f",), nx)
+    sn, su = _signal_names(ctx, m.get("states"), path + ("states",), nx, [f"x{i + 1}" for i in range(nx)])
+    un, uu = _signal_names(ctx, m.get("inputs"), path + ("inputs",), nu, [f"u{i + 1}" for i in range(nu)])
+    default_y = sn if C is None else [f"y{i + 1}" for i in range(ny)]
+    yn, yu = _signal_names(ctx, m.get("outputs"), path + ("outputs",), ny, default_y)
+    if C is None and m.get("outputs") is None:
+        yu = su
+    model = LTIModel.create(A, B, C, D, f, Ts, sn, un, yn)
+    return model, {"states": su, "inputs": uu, "outputs": yu}
+
+
+def _bounds(ctx, raw, path, n, default, hi, hi_label):
+    m = _mapping(ctx, raw, path)
+    _check_keys(ctx, m, path, _BOUND_KEYS)
+    if m.get("min") is None and m.get("max") is None:
+        raise ctx.err(path, "give min, max or both")
+    lb = np.full(n, -np.inf) if m.get("min") is None else _vector(ctx, m["min"], path + ("min",), n, True, True)
+    ub = np.full(n, np.inf) if m.get("max") is None else _vector(ctx, m["max"], path + ("max",), n, True, True)
+    for i in range(n):
+        if lb[i] == np.inf:
+            raise ctx.err(path + ("min", i), "min is +inf (the problem would be infeasible)")
+        if ub[i] == -np.inf:
+            raise ctx.err(path + ("max", i), "max is -inf (the problem would be infeasible)")
+        if lb[i] > ub[i]:
+            raise ctx.err(path + ("min", i), f"min {lb[i]:g} > max {ub[i]:g}")
+    steps = _steps(ctx, m, path, default, hi, hi_label)
+    return Bounds(freeze(lb), freeze(ub), steps)
+
+
+def _constraints(ctx, m, model: LTIModel) -> Constraints:
+    path = ("constraints",)
+    _check_keys(ctx, m, path, _CONSTRAINT_KEYS)
+    N = ctx.N
+    nx, nu, ny = model.n_x, model.n_u, model.n_y
+    d_zero = not np.any(model.D)
+    y_hi, y_label = (N, "N") if d_zero else (N - 1, "N-1")
+    out = {}
+    if m.get("states") is not None:
+        out["states"] = _bounds(ctx, m["states"], path + ("states",), nx, StepRange(1, N), N, "N")
+    if m.get("inputs") is not None:
+        out["inputs"] = _bounds(ctx, m["inputs"], path + ("inputs",), nu, StepRange(0, N - 1), N - 1, "N-1")
+    if m.get("outputs") is not None:
+        p = path + ("outputs",)
+        if not d_zero and N == 1 and isinstance(m["outputs"], Mapping) and m["outputs"].get("steps") is None:
+            raise ctx.err(p, "the default steps [1, N-1] are empty for N = 1 with D ≠ 0; give steps")
+        out["outputs"] = _bounds(ctx, m["outputs"], p, ny, StepRange(1, y_hi), y_hi, y_label)
+    if m.get("delta_u") is not None:
+        out["delta_u"] = _bounds(ctx, m["delta_u"], path + ("delta_u",), nu, StepRange(0, N - 1), N - 1, "N-1")
+    polys = []
+    if m.get("polytopes") is not None:
+        pp = path + ("polytopes",)
+        items = _as_list(m["polytopes"])
+        if not _is_seq(items):
+            raise ctx.err(pp, f"expected a list of {{states, inputs, rhs}} items, got {_describe(items)}")
+        for i, item in enumerate(items):
+            polys.append(_polytope(ctx, item, pp + (i,), nx, nu))
+    return Constraints(polytopes=tuple(polys), **out)
+
+
+def _polytope(ctx, raw, path, nx, nu) -> Polytope:
+    m = _mapping(ctx, raw, path)
+    _check_keys(ctx, m, path, _POLY_KEYS, ("rhs",))
+    if m.get("states") is None and m.get("inputs") is None:
+        raise ctx.err(path, "give states, inputs or both (the rows Ex x_k + Eu u_k ≤ rhs)")
+    Ex = Eu = None
+    if m.get("states") is not None:
+        Ex = _matrix(ctx, m["states"], path + ("states",), None, nx)
+    if m.get("inputs") is not None:
+        Eu = _matrix(ctx, m["inputs"], path + ("inputs",), None if Ex is None else Ex.shape[0], nu)
+    rows = Ex.shape[0] if Ex is not None else Eu.shape[0]
+    Ex = np.zeros((rows, nx)) if Ex is None else Ex
+    Eu = np.zeros((rows, nu)) if Eu is None else Eu
+    e = _vector(ctx, m["rhs"], path + ("rhs",), rows, broadcast=rows == 1)
+    N = ctx.N
+    hi, label = (N, "N") if not np.any(Eu) else (N - 1, "N-1")
+    steps = _steps(ctx, m, path, StepRange(0, N - 1), hi, label)
+    return Polytope(freeze(np.ascontiguousarray(Ex)), freeze(np.ascontiguousarray(Eu)), freeze(e), steps)
+
+
+def _penalty(ctx, raw, path, n, hi, hi_label, allow_reference=True):
+    m = _mapping(ctx, raw, path)
+    _check_keys(ctx, m, path, _PENALTY_KEYS if allow_reference else _DU_PENALTY_KEYS, ("weight",))
+    W, pd = _weight(ctx, m["weight"], path + ("weight",), n)
+    free = False
+    ref = np.zeros(n)
+    r = m.get("reference")
+    if isinstance(r, str) and r.strip() == "free":
+        free = True
+    elif r is not None:
+        ref = _vector(ctx, r, path + ("reference",), n, broadcast=True)
+    steps = _steps(ctx, m, path, StepRange(0, ctx.N - 1), hi, hi_label)
+    return Penalty(freeze(np.ascontiguousarray(W)), steps, freeze(ref), free), pd
+
+
+def _objective(ctx, m, model: LTIModel, delta_u_form: bool) -> Objective:
+    path = ("objective",)
+    _check_keys(ctx, m, path, _OBJECTIVE_KEYS)
+    N = ctx.N
+    nx, nu, ny = model.n_x, model.n_u, model.n_y
+    _norm(ctx, m.get("norm"), path + ("norm",))
+    d_zero = not np.any(model.D)
+    pens, pd = {}, {}
+    if m.get("states") is not None:
+        pens["states"], pd["states"] = _penalty(ctx, m["states"], path + ("states",), nx, N, "N")
+    if m.get("outputs") is not None:
+        hi, label = (N, "N") if d_zero else (N - 1, "N-1")
+        pens["outputs"], pd["outputs"] = _penalty(ctx, m["outputs"], path + ("outputs",), ny, hi, label)
+    if m.get("inputs") is not None:
+        pens["inputs"], pd["inputs"] = _penalty(ctx, m["inputs"], path + ("inputs",), nu, N - 1, "N-1")
+    if m.get("delta_u") is not None:
+        pens["delta_u"], pd["delta_u"] = _penalty(ctx, m["delta_u"], path + ("delta_u",), nu, N - 1, "N-1", allow_reference=False)
+
+    _check_convex(ctx, pens, pd, delta_u_form)
+    terminal, source = _terminal(ctx, m, path + ("terminal",), model, pens, delta_u_form)
+    return Objective(norm=2, terminal=terminal, terminal_source=source, **pens)
+
+
+def _norm(ctx, v, path):
+    if v is None:
+        return
+    if isinstance(v, (bool, np.bool_)):
+        raise ctx.err(path, f"expected 2, got {_describe(v)}")
+    if isinstance(v, str) and v.strip().lower() in ("inf", "infinity", "+inf"):
+        x = math.inf
+    elif isinstance(v, (int, float, str, np.integer, np.floating)):
+        try:
+            x = _number(ctx, v, path, allow_inf=True)
+        except ProblemFileError:
+            raise ctx.err(path, f"expected 2, got {_describe(v)}") from None
+    else:
+        raise ctx.err(path, f"expected 2, got {_describe(v)}")
+    if x == 2:
+        return
+    if x == 1 or x == math.inf:
+        raise ctx.err(path, f"norm {'inf' if x == math.inf else 1} is not supported yet (only 2)")
+    raise ctx.err(path, f"expected 2 (1 and inf are reserved, not supported yet), got {_describe(v)}")
+
+
+def _check_convex(ctx, pens, pd, delta_u_form):
+    """Every u_k (k = 0..N−1) must be reached by a PD weight (see note 8 in :mod:`empc_cli.loader`)."""
+    N = ctx.N
+    R_ok = pd.get("inputs", False)
+    D_ok = pd.get("delta_u", False)
+    r_steps = set(pens["inputs"].steps.steps()) if R_ok else set()
+    d_steps = set(pens["delta_u"].steps.steps()) if D_ok else set()
+    # union-find over u_{-1}..u_{N-1}; anchored nodes: u_{-1} (fixed) and R-penalised steps
+    parent = list(range(N + 1))  # node k+1 is u_k; node 0 is u_{-1}
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for k in d_steps:
+        parent[find(k + 1)] = find(k)
+    anchored = {find(0)} if delta_u_form else set()
+    anchored |= {find(k + 1) for k in r_steps}
+    if all(find(k + 1) in anchored for k in range(N)):
+        return
+    var = "delta_u" if delta_u_form else "inputs"
+    strict = "must be positive definite (the QP needs a strictly convex cost)"
+    base = ("objective", var)
+    if var in pens and not pd[var]:
+        raise ctx.err(base + ("weight",), strict)
+    if "inputs" in pens and not pd["inputs"] and not D_ok:
+        raise ctx.err(("objective", "inputs", "weight"), strict)
+    if var not in pens and "inputs" not in pens:
+        raise ctx.err(base, f"required: a positive definite weight on {'Δu' if delta_u_form else 'u'} (the QP needs a strictly convex cost)")
+    where = base + ("steps",) if var in pens else ("objective", "inputs", "steps")
+    raise ctx.err(
+        where,
+        "every u_k, k = 0..N-1, needs a positive definite input or Δu weight covering it (the QP needs a strictly convex cost)",
+    )
+
+
+def _terminal(ctx, m, path, model, pens, delta_u_form):
+    v = m.get("terminal")
+    if v is None or (isinstance(v, str) and v.strip().lower() == "none"):
+        return None, None
+    nx = model.n_x
+    if isinstance(v, str) and v.strip().lower() == "lqr":
+        if delta_u_form:
+            raise ctx.err(path, "terminal: lqr is not supported with delta_u (give a weight)")
+        if "states" not in pens:
+            raise ctx.err(path, "lqr needs objective.states (its weight is the Q of the Riccati equation)")
+        if "inputs" not in pens:
+            raise ctx.err(path, "lqr needs objective.inputs (its weight is the R of the Riccati equation)")
+        P = _lqr(ctx, path, model, np.array(pens["states"].weight), np.array(pens["inputs"].weight))
+        return freeze(np.ascontiguousarray(P)), "lqr"
+    if isinstance(v, Mapping):
+        mm = _mapping(ctx, v, path)
+        _check_keys(ctx, mm, path, _TERMINAL_KEYS, ("weight",))
+        P, _ = _weight(ctx, mm["weight"], path + ("weight",), nx)
+        return freeze(np.ascontiguousarray(P)), "given"
+    raise ctx.err(path, f"expected lqr, none or {{weight: ...}}, got {_describe(v)}")
+
+
+def _lqr(ctx, path, model, Q, R):
+    import scipy.linalg
+
+    A, B = np.array(model.A), np.array(model.B)
+    fail = "the discrete Riccati equation has no stabilising solution (is (A, B) stabilisable and (Q, A) detectable?)"
+    try:
+        with np.errstate(all="ignore"):
+            P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError):
+        raise ctx.err(path, fail) from None
+    if not np.all(np.isfinite(P)):
+        raise ctx.err(path, fail)
+    P = 0.5 * (P + P.T)
+    with np.errstate(all="ignore"):
+        BtP = B.T @ P
+        res = A.T @ P @ A - P - A.T @ P @ B @ np.linalg.solve(R + BtP @ B, BtP @ A) + Q
+    scale = max(1.0, float(np.max(np.abs(P))))
+    if not np.all(np.isfinite(res)) or np.max(np.abs(res)) > 1e-6 * scale:
+        raise ctx.err(path, fail)
+    if np.min(np.linalg.eigvalsh(P)) < -1e-8 * scale:
+        raise ctx.err(path, fail)
+    return P
+
+
+def _parameters(ctx, raw, model, units, objective, delta_u_form):
+    path = ("parameters",)
+    # θ: (name, kind, index, signal, unit, origin path)
+    theta = []
+    for i, (n, u) in enumerate(zip(model.state_names, units["states"])):
+        theta.append((n, "state", i, "states", u, ("model", "states", i)))
+    if delta_u_form:
+        for i, (n, u) in enumerate(zip(model.input_names, units["inputs"])):
+            theta.append((f"{n}_prev", "input_prev", i, "inputs", u, ("model", "inputs", i)))
+    for sig, names in (("states", model.state_names), ("outputs", model.output_names), ("inputs", model.input_names)):
+        pen = getattr(objective, sig)
+        if pen is not None and pen.free:
+            for i, (n, u) in enumerate(zip(names, units[sig])):
+                theta.append((f"{n}_ref", "reference", i, sig, u, ("objective", sig, "reference")))
+    seen = {}
+    for name, _kind, _idx, _sig, _u, origin in theta:
+        if name in seen:
+            raise ctx.err(origin, f"parameter name {name!r} is used twice in θ; rename a state, input or output")
+        seen[name] = True
+
+    m = _mapping(ctx, raw, path)
+    valid = [t[0] for t in theta]
+    for k in m:
+        if k not in seen:
+            close = difflib.get_close_matches(k, valid, n=1)
+            hint = f"did you mean {close[0]!r}?" if close else f"θ is {', '.join(valid)}"
+            raise ctx.err(path + (k,), f"unknown parameter; {hint}")
+    missing = [n for n in valid if n not in m]
+    if missing:
+        raise ctx.err(path, "missing bounds for " + ", ".join(repr(n) for n in missing))
+
+    params = []
+    for name, kind, idx, sig, unit, _origin in theta:
+        p = path + (name,)
+        v = _as_list(m[name])
+        if isinstance(v, Mapping):
+            _mapping(ctx, v, p)
+            _check_keys(ctx, v, p, _PARAM_BOUND_KEYS, _PARAM_BOUND_KEYS)
+            lo = _number(ctx, v["min"], p + ("min",), allow_inf=True)
+            hi = _number(ctx, v["max"], p + ("max",), allow_inf=True)
+        elif _is_seq(v) and len(v) == 2:
+            lo = _number(ctx, v[0], p + (0,), allow_inf=True)
+            hi = _number(ctx, v[1], p + (1,), allow_inf=True)
+        else:
+            raise ctx.err(p, f"expected [lo, hi] or {{min: lo, max: hi}}, got {_describe(v)}")
+        if math.isinf(lo) or math.isinf(hi):
+            raise ctx.err(p, "bounds must be finite (every parameter needs a finite [lo, hi])")
+        if lo > hi:
+            raise ctx.err(p, f"lower bound {lo:g} > upper bound {hi:g}")
+        params.append(Parameter(name, lo, hi, kind, idx, sig, unit))
+    return tuple(params)
