@@ -30,12 +30,17 @@ def partition_path(out_dir, name: str) -> Path:
 def solve_problem(
     problem,
     *,
-    backend: str = "mpqp",
+    backend: str | None = None,
     options: SolveOptions | None = None,
     registry: Registry | None = None,
     progress: ProgressCallback | None = None,
 ) -> Partition:
-    """Compile ``problem`` to its canonical program and solve it with ``backend``."""
+    """Compile ``problem`` to its canonical program and solve it with ``backend``.
+
+    ``backend=None`` picks the installed backend for the program's kind: the
+    one named like the kind (``mpqp``, ``mplp``) if present, else the first
+    whose capabilities accept it.
+    """
     from .compile import compile_problem
 
     registry = registry or default_registry()
@@ -43,6 +48,8 @@ def solve_problem(
     t0 = time.perf_counter()
     program = compile_problem(problem)
     t_compile = time.perf_counter() - t0
+    if backend is None:
+        backend = choose_backend(program.kind, registry)
     plugin = registry.get("backend", backend)
     if program.kind not in plugin.capabilities.programs:
         able = registry.find("backend", program=program.kind)
@@ -68,7 +75,18 @@ def solve_problem(
         "stats": dict(result.stats),
         "program_size": {"n_z": program.n_z, "n_constraints": program.n_constraints, "n_theta": program.n_theta},
     }
-    return assemble_partition(problem.name, program, result.regions, continuous=True, metadata=metadata)
+    metadata["unique_optimizer"] = bool(result.stats.get("unique_optimizer", program.kind == "mpqp"))
+    continuous = bool(result.stats.get("continuous", True))
+    return assemble_partition(problem.name, program, result.regions, continuous=continuous, metadata=metadata)
+
+
+def choose_backend(program_kind: str, registry: Registry | None = None) -> str:
+    """Name of the backend that solves ``program_kind`` programs by default."""
+    registry = registry or default_registry()
+    able = registry.find("backend", program=program_kind)
+    if not able:
+        raise PluginError(f"no installed backend solves {program_kind} programs")
+    return program_kind if program_kind in able else able[0]
 
 
 def render_export(partition: Partition, target: str = "python", *, tiebreak: str = "obj", tolerance: float = 1e-8,

@@ -180,8 +180,8 @@ class OnlineSolver(Protocol):
         """Whether the modules this solver needs can be imported."""
         ...
 
-    def solve(self, problem, theta: np.ndarray) -> OnlineResult:
-        """Solve ``problem`` (an :class:`empc_cli.problem.Problem`) at θ."""
+    def solve(self, problem, theta: np.ndarray, u0: np.ndarray | None = None) -> OnlineResult:
+        """Solve ``problem`` (an :class:`empc_cli.problem.Problem`) at θ; with ``u0``, the first input is fixed to it."""
         ...
 
 

@@ -13,6 +13,10 @@ The MPC problem (LTI, 2-norm) a :class:`Problem` denotes is::
           its own step range k ∈ [first, last]
           x_0 = x (measured), u_{−1} = u_prev (a parameter in Δu formulations)
 
+With ``objective.norm`` 1 or ∞ every squared term ‖v‖²_W becomes ‖W v‖_1
+or ‖W v‖_∞ (W any m×n matrix, as in MPT). A :class:`PWAModel` replaces the
+dynamics by the mode whose domain contains (x_k, u_k); binary and integer
+inputs (:attr:`Problem.input_kinds`) restrict u_k to {0, 1} or to integers.
 Each penalty term applies at the steps of its own :class:`Penalty` (default
 0..N−1). θ = [x_0, u_prev (Δu formulations only), free references...] in
 :attr:`Problem.parameters` order.
@@ -87,6 +91,53 @@ class LTIModel:
 
 
 @dataclass(frozen=True)
+class Mode:
+    """One mode of a PWA model: ``x⁺ = A x + B u + f``, ``y = C x + D u``,
+    valid on its domain ``Ex x + Eu u ≤ e`` (in the state-input space)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    f: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    Ex: np.ndarray
+    Eu: np.ndarray
+    e: np.ndarray
+    name: str = ""
+
+    def contains(self, x: np.ndarray, u: np.ndarray, tol: float = 1e-9) -> bool:
+        """Whether (x, u) lies in this mode's domain."""
+        return bool(np.all(self.Ex @ x + self.Eu @ u <= self.e + tol))
+
+
+@dataclass(frozen=True)
+class PWAModel:
+    """Piecewise-affine model: the :class:`Mode` whose domain contains (x_k, u_k) applies.
+
+    Domains must not overlap (except on boundaries) and together cover the
+    state-input set the constraints allow; the loader checks both.
+    """
+
+    modes: tuple
+    Ts: float | None
+    state_names: tuple
+    input_names: tuple
+    output_names: tuple
+
+    @property
+    def n_x(self) -> int:
+        return self.modes[0].A.shape[0]
+
+    @property
+    def n_u(self) -> int:
+        return self.modes[0].B.shape[1]
+
+    @property
+    def n_y(self) -> int:
+        return self.modes[0].C.shape[0]
+
+
+@dataclass(frozen=True)
 class Bounds:
     """``lb ≤ v_k ≤ ub`` for k in ``steps`` (±inf where a side is unbounded)."""
 
@@ -118,7 +169,7 @@ class Constraints:
 
 @dataclass(frozen=True)
 class Penalty:
-    """``Σ_{k ∈ steps} (v_k − r)' W (v_k − r)``.
+    """``Σ_{k ∈ steps} (v_k − r)' W (v_k − r)`` (norm 2) or ``Σ ‖W (v_k − r)‖_p`` (norm 1, ∞).
 
     ``reference`` is a fixed vector (zeros when none was given) unless
     ``free`` is true, in which case r is part of θ (constant over the horizon).
@@ -134,7 +185,8 @@ class Penalty:
 class Objective:
     """Stage penalties on states, outputs, inputs and Δu, and the terminal weight.
 
-    ``terminal`` weighs ``x_N − r_x`` (r_x the state reference); ``terminal_source``
+    ``norm`` is 2 (quadratic terms v'Wv), 1 or ``math.inf`` (terms ‖Wv‖_1,
+    ‖Wv‖_∞ with W of shape m×n). ``terminal`` weighs ``x_N − r_x`` (r_x the state reference); ``terminal_source``
     records whether it was ``"given"`` or computed as ``"lqr"`` (discrete Riccati).
     """
 
@@ -167,7 +219,11 @@ class Parameter:
 
 @dataclass(frozen=True, eq=False)
 class Problem:
-    """A fully resolved LTI MPC problem (see the module docstring for its math).
+    """A fully resolved MPC problem (see the module docstring for its math).
+
+    ``model`` is an :class:`LTIModel` or a :class:`PWAModel`; ``input_kinds``
+    gives ``"continuous"``, ``"binary"`` or ``"integer"`` per input (empty: all
+    continuous).
 
     Compared and hashed by identity (it holds arrays); ``source_sha256`` identifies the file.
     """
@@ -182,8 +238,22 @@ class Problem:
     source_sha256: str = ""
     description: str = ""
     extra: dict = field(default_factory=dict)
+    input_kinds: tuple = ()
 
-    kind = "lti-quadratic"
+    # -- classification ------------------------------------------------------
+    @property
+    def hybrid(self) -> bool:
+        """PWA dynamics or binary/integer inputs: a mixed-integer problem."""
+        return isinstance(self.model, PWAModel) or any(k != "continuous" for k in self.input_kinds)
+
+    @property
+    def kind(self) -> str:
+        """``"lti-quadratic"``, ``"lti-linear"``, ``"hybrid-quadratic"`` or ``"hybrid-linear"``.
+
+        Plugins declare the kinds they accept in ``Capabilities.problems``.
+        """
+        linear = self.objective.norm != 2
+        return f"{'hybrid' if self.hybrid else 'lti'}-{'linear' if linear else 'quadratic'}"
 
     # -- derived -------------------------------------------------------------
     @property

@@ -205,6 +205,26 @@ class MPQP:
 
 
 @dataclass(frozen=True)
+class MPLP(MPQP):
+    """Multi-parametric LP: an :class:`MPQP` whose Hessian is zero::
+
+        J*(θ) = min_z (Fθ + c)'z + ½θ'Yθ + d'θ + r   s.t.  A z ≤ b + S θ,  θ ∈ Θ
+
+    (1/∞-norm MPC through slack variables). The optimiser may be non-unique
+    (dual degeneracy); backends choose one, e.g. the least-norm optimiser.
+    """
+
+    kind = "mplp"
+
+    @classmethod
+    def create(cls, F, c, A, b, S, theta_lb, theta_ub, **kwargs) -> "MPLP":
+        """Build an MPLP; arguments as :meth:`MPQP.create` without ``H``."""
+        c = as_vector(c, name="c")
+        base = MPQP.create(np.zeros((c.shape[0], c.shape[0])), F, c, A, b, S, theta_lb, theta_ub, **kwargs)
+        return cls(**{f: getattr(base, f) for f in base.__dataclass_fields__})
+
+
+@dataclass(frozen=True)
 class CriticalRegion:
     """One critical region as a backend returns it, in original θ units.
 

@@ -6,7 +6,10 @@ optionally an exported evaluator module, solves the MPC problem online with a
 solver plugin, and compares:
 
 * feasibility: the law returns NaN exactly where the online problem is infeasible;
-* the applied input u0 within ``atol + rtol·max(1, |u0|)``;
+* the applied input u0 within ``atol + rtol·max(1, |u0|)``; where the optimiser
+  is not unique (mpLP, hybrid: ``metadata["unique_optimizer"]`` false) a
+  different u0 is accepted when the online problem with u_0 fixed to the
+  explicit u0 reaches the same optimal cost;
 * the explicit cost J_i(θ) with the online optimum (relative ``cost_rtol``);
 * the exported module with the in-memory partition (to 1e-9).
 
@@ -50,6 +53,7 @@ class VerifyReport:
     module_checked: bool = False
     stale: list = field(default_factory=list)
     boundary: int = 0
+    alternative_optima: int = 0
     seconds: float = 0.0
     solver: str = ""
     tiebreak: str = "obj"
@@ -65,6 +69,7 @@ class VerifyReport:
             "worst_input_error": self.worst_input_error, "worst_cost_error": self.worst_cost_error,
             "worst_theta": self.worst_theta, "module_checked": self.module_checked, "stale": self.stale,
             "boundary": self.boundary,
+            "alternative_optima": self.alternative_optima,
             "seconds": round(self.seconds, 3), "solver": self.solver, "tiebreak": self.tiebreak,
             "first_mismatches": [m.__dict__ for m in self.mismatches[:20]],
         }
@@ -120,6 +125,7 @@ def verify_partition(problem, partition, solver, *, samples: int = 2000, seed: i
     report = VerifyReport(name=partition.name, samples=len(thetas), solver=getattr(solver, "name", ""),
                           tiebreak=tiebreak, module_checked=module is not None)
     func = getattr(module, partition.name) if module is not None else None
+    unique = bool(partition.metadata.get("unique_optimizer", True))
     worst = -1.0
     for count, theta in enumerate(thetas):
         u_exp = partition.evaluate(theta, tiebreak, tol)
@@ -142,6 +148,12 @@ def verify_partition(problem, partition, solver, *, samples: int = 2000, seed: i
                     err = float(np.max(np.abs(u_exp - u_on)))
                     lim = atol + rtol * max(1.0, float(np.max(np.abs(u_on))))
                     cerr = abs(j_exp - res.cost) / max(1.0, abs(res.cost))
+                    if err > lim and not unique:
+                        # several optimal inputs: the explicit u0 must start an optimal sequence
+                        fixed = solver.solve(problem, theta, u0=u_exp)
+                        if fixed.status == Status.OPTIMAL and abs(fixed.cost - res.cost) <= cost_rtol * max(1.0, abs(res.cost)):
+                            err = 0.0  # the explicit u0 is optimal too
+                            report.alternative_optima += 1
                     report.worst_input_error = max(report.worst_input_error, err)
                     report.worst_cost_error = max(report.worst_cost_error, cerr)
                     if err > worst:

@@ -22,7 +22,7 @@ def stored_partition(problem, out_dir):
     return partition, partition.metadata.get("problem_sha256") == problem.source_sha256
 
 
-def partition_for(arg: Path, out_dir, *, backend: str = "mpqp", quiet: bool = False, solve_if_needed: bool = True):
+def partition_for(arg: Path, out_dir, *, backend: str | None = None, quiet: bool = False, solve_if_needed: bool = True):
     """Partition for a CLI argument: a ``.partition.npz`` file, or a problem whose partition is in ``out_dir``.
 
     A problem whose partition is missing or stale is solved first (and saved)

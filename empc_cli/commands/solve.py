@@ -57,7 +57,9 @@ def summary(partition, path) -> dict:
 
 def solve(
     problems: List[Path] = typer.Argument(..., help="Problem YAML files.", show_default=False),
-    backend: str = typer.Option("mpqp", "--backend", "-b", help="Backend plugin (see `empc plugins`)."),
+    backend: str = typer.Option(None, "--backend", "-b",
+                                help="Backend plugin (see `empc plugins`); default: the one for the problem's program kind.",
+                                show_default=False),
     out: Path = OutOpt,
     debug: bool = DebugOpt,
     quiet: bool = QuietOpt,
@@ -79,7 +81,7 @@ def solve(
             if not (quiet or json_out):
                 console.print(
                     f"[green]✓[/] {problem.name}: {partition.n_regions} regions, "
-                    f"{partition.n_theta} parameters, {partition.n_u} input(s), backend {backend}, "
+                    f"{partition.n_theta} parameters, {partition.n_u} input(s), backend {partition.metadata['backend']}, "
                     f"{row['solve_s']:.3f} s → {path}"
                 )
         if json_out:
