@@ -73,7 +73,8 @@ def solve_problem(
         "tolerances": options.tolerances.as_dict(),
         "timing": {"compile_s": round(t_compile, 6), "solve_s": round(t_solve, 6)},
         "stats": dict(result.stats),
-        "program_size": {"n_z": program.n_z, "n_constraints": program.n_constraints, "n_theta": program.n_theta},
+        "program_size": {"n_z": getattr(program, "n_z", None), "n_constraints": getattr(program, "n_constraints", None),
+                         "n_theta": program.n_theta},
     }
     metadata["unique_optimizer"] = bool(result.stats.get("unique_optimizer", program.kind == "mpqp"))
     continuous = bool(result.stats.get("continuous", True))

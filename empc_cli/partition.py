@@ -23,6 +23,8 @@ A zip of ``.npy`` arrays readable with ``numpy.load(path)`` alone
     K, k          (M, n_z, p), (M, n_z)
     active_offsets (M+1,), active (A,)   int64 active-set row indices
     point         (M, p)     an interior point (Chebyshev centre) of each region
+    sequence      (M, L)     int64 choice indices per step of each region's sequence
+                             (hybrid problems; L = 0 otherwise)
     theta_lb, theta_ub (p,)  the parameter box
 
 Zip entries are written in a fixed order with a fixed timestamp, so the same
@@ -50,7 +52,11 @@ _ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 
 @dataclass(frozen=True)
 class Region:
-    """``{θ : Hθ ≤ h}``, ``u0 = Fθ + g``, ``J = θ'γθ + α'θ + β``, ``z* = Kθ + k``."""
+    """``{θ : Hθ ≤ h}``, ``u0 = Fθ + g``, ``J = θ'γθ + α'θ + β``, ``z* = Kθ + k``.
+
+    ``sequence`` is the fixed mode/integer sequence the region belongs to
+    (hybrid problems; empty otherwise); ``active`` indexes that program's rows.
+    """
 
     H: np.ndarray
     h: np.ndarray
@@ -63,6 +69,7 @@ class Region:
     k: np.ndarray
     active: tuple = ()
     point: np.ndarray | None = None
+    sequence: tuple = ()
 
     def contains(self, theta: np.ndarray, tol: float = 1e-8) -> bool:
         return bool(np.all(self.H @ theta <= self.h + tol))
@@ -188,6 +195,7 @@ class Partition:
             "active_offsets": np.cumsum([0] + [len(r.active) for r in self.regions]).astype(np.int64),
             "active": np.array([a for r in self.regions for a in r.active], dtype=np.int64),
             "point": np.array([r.point if r.point is not None else np.full(p, np.nan) for r in self.regions]).reshape(M, p),
+            "sequence": _sequences(self.regions),
             "theta_lb": np.asarray(self.theta_lb, float),
             "theta_ub": np.asarray(self.theta_ub, float),
         }
@@ -251,6 +259,7 @@ class Partition:
         ro, ao = a["row_offsets"], a["active_offsets"]
         if ro.shape != (M + 1,) or ao.shape != (M + 1,) or a["F"].shape[:2] != (M, len(inputs)) or a["H"].shape[1:] != (p,):
             raise PartitionFileError("partition file arrays do not match its metadata")
+        seq = a.get("sequence", np.zeros((M, 0), dtype=np.int64))
         regions = []
         for i in range(M):
             regions.append(
@@ -266,6 +275,7 @@ class Partition:
                     k=freeze(a["k"][i].copy()),
                     active=tuple(int(x) for x in a["active"][ao[i]:ao[i + 1]]),
                     point=freeze(a["point"][i].copy()),
+                    sequence=tuple(int(x) for x in seq[i]),
                 )
             )
         return cls(
@@ -278,6 +288,14 @@ class Partition:
             continuous=bool(meta.get("continuous", False)),
             metadata=meta,
         )
+
+
+def _sequences(regions) -> np.ndarray:
+    lengths = {len(r.sequence) for r in regions}
+    if len(lengths) > 1:
+        raise ValueError("regions carry sequences of different lengths")
+    L = lengths.pop() if lengths else 0
+    return np.array([r.sequence for r in regions], dtype=np.int64).reshape(len(regions), L)
 
 
 def _json_default(obj):
@@ -295,12 +313,15 @@ def assemble_partition(name: str, program, critical_regions, *, continuous: bool
 
     Computes each region's applied-input law (through ``program.u0``) and its
     PWQ cost (through ``program.law_cost``), so all backends agree on both.
+    A region from a family of programs (hybrid problems) names its own program
+    in ``cr.extra["program"]`` and its sequence in ``cr.extra["sequence"]``.
     """
     regions = []
     for cr in critical_regions:
+        prog = cr.extra.get("program", program)
         K, k = np.asarray(cr.K, float), np.asarray(cr.k, float)
-        F, g = program.u0_law(K, k)
-        gamma, alpha, beta = program.law_cost(K, k)
+        F, g = prog.u0_law(K, k)
+        gamma, alpha, beta = prog.law_cost(K, k)
         regions.append(
             Region(
                 H=freeze(np.array(cr.H, float)), h=freeze(np.array(cr.h, float)),
@@ -309,6 +330,7 @@ def assemble_partition(name: str, program, critical_regions, *, continuous: bool
                 K=freeze(K.copy()), k=freeze(k.copy()),
                 active=tuple(int(a) for a in cr.active),
                 point=freeze(np.array(cr.point, float)) if cr.point is not None else None,
+                sequence=tuple(int(x) for x in cr.extra.get("sequence", ())),
             )
         )
     return Partition(

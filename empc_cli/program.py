@@ -242,3 +242,55 @@ class CriticalRegion:
     point: np.ndarray
     radius: float
     extra: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SequenceFamily:
+    """A hybrid problem as a family of fixed-sequence programs (program kind ``"sequences"``).
+
+    A *sequence* σ = (σ_0, …, σ_{N−1}) fixes, at every prediction step k, one
+    discrete choice ``choices[k][σ_k]``: the PWA mode and the values of the
+    binary/integer inputs. With σ fixed the problem is convex again:
+    :meth:`program` returns its :class:`MPQP` (2-norm) or :class:`MPLP`
+    (1/∞-norm) over the remaining continuous variables, with the chosen modes'
+    domains as constraints, in the same θ as the family. :meth:`prefix_program`
+    returns the program of a prefix (constraints of steps < len(prefix) only),
+    whose feasibility for some θ ∈ Θ decides whether the prefix's subtree can
+    hold any feasible sequence — one LP prunes it.
+
+    ``problem`` is the source :class:`~empc_cli.problem.Problem`; building is
+    delegated to :mod:`empc_cli.compile` so that backends never see MPC terms.
+    Every program of the family shares ``theta_names``, ``theta_lb``/``theta_ub``
+    and ``input_names``; its ``u0`` map returns all inputs (the fixed integer
+    ones as constants).
+    """
+
+    problem: object
+    choices: tuple
+    theta_names: tuple
+    theta_lb: np.ndarray
+    theta_ub: np.ndarray
+    input_names: tuple
+    inner_kind: str
+
+    kind = "sequences"
+
+    @property
+    def horizon(self) -> int:
+        return len(self.choices)
+
+    @property
+    def n_theta(self) -> int:
+        return len(self.theta_names)
+
+    def program(self, sequence):
+        """The convex program with the choices of ``sequence`` (length N) fixed."""
+        from .compile import compile_sequence
+
+        return compile_sequence(self.problem, tuple(sequence))
+
+    def prefix_program(self, prefix):
+        """The program of the first ``len(prefix)`` steps with their choices fixed (for pruning)."""
+        from .compile import compile_sequence
+
+        return compile_sequence(self.problem, tuple(prefix), prefix=True)
