@@ -5,15 +5,20 @@ text) and :func:`problem_from_dict` (plain Python data, no YAML). Whatever the
 input, the only exception that escapes is :class:`ProblemFileError`, rendered
 on one line as ``<file>:<line>: <field path>: <message>``.
 
-The format is documented by ``problems/drone.yaml`` and
-``problems/double_integrator.yaml``. Summary::
+The format is documented by ``problems/drone.yaml``,
+``problems/double_integrator.yaml``, ``problems/double_integrator_inf.yaml``
+(∞-norm) and ``problems/flappy.yaml`` (PWA model, binary input). Summary::
 
     name: drone              # optional, [A-Za-z_][A-Za-z0-9_]*; default: the file stem
     description: "..."       # optional
     constants: {K1: 92.88}   # optional; usable in every numeric entry
     model:     {sampling_time, A*, B*, C, D, f, states, inputs, outputs}
+           or {sampling_time, modes*: [{name, A*, B*, f, C, D,
+                  domain*: {states: {min, max}, inputs: {min, max},
+                            polytopes: [{states, inputs, rhs}]}}, ...], states, inputs, outputs}
+               inputs items: u | {name: u, type: continuous | binary | integer, unit: ...}
     constraints: {states, inputs, outputs, delta_u: {min, max, steps}, polytopes: [{states, inputs, rhs, steps}]}
-    objective*: {norm: 2, states|outputs|inputs: {weight*, reference, steps}, delta_u: {weight*, steps},
+    objective*: {norm: 2 | 1 | inf, states|outputs|inputs: {weight*, reference, steps}, delta_u: {weight*, steps},
                  terminal: lqr | none | {weight*}}
     horizon*: 5              # integer 1..200
     parameters*: {<θ name>: [lo, hi] | {min: lo, max: hi}, ...}
@@ -63,6 +68,31 @@ Conveniences beyond the issue's format (each deliberate):
     characters. YAML mapping keys are taken as their raw text; YAML scalars
     tagged as timestamps are read as text; every other non-core tag
     (``!!python/...``, ``!!binary``, ``!!set`` ...) is rejected.
+
+Norms and hybrid problems:
+
+13. ``norm`` is 2 (default), 1, or ∞ written ``inf``, ``"inf"``,
+    ``infinity`` or ``.inf`` (stored as ``math.inf``). For 1/∞ each term is
+    ‖W (v_k − r)‖_p of its own signal and step (the stage cost is a *sum* of
+    norms, e.g. ‖x_k‖∞ + ‖u_k‖∞); W is any m×n matrix (a flat list: diagonal,
+    a scalar: × I), no symmetry/definiteness required; the terminal weight
+    is m×n_x; ``terminal: lqr`` needs norm 2 (and an LTI model); the
+    strict-convexity check (note 8) applies to norm 2 only, and there only
+    to the continuous inputs (binary/integer inputs are fixed per sequence).
+14. ``Problem.input_kinds`` is always filled (``"continuous"`` by default).
+    Binary inputs take values in {0, 1} (their bounds are implicitly [0, 1];
+    ``Constraints.inputs`` is left as written); explicit input bounds must
+    admit 0 or 1. Integer inputs need finite ``constraints.inputs`` bounds
+    covering steps 0..N−1 that contain an integer.
+15. ``model.modes`` (≥ 2, at most 64) gives a :class:`~empc_cli.problem.PWAModel`;
+    ``A``/``B``/``C``/``D``/``f`` at model level are then rejected. All modes
+    share n_x, n_u, n_y; C is given in every mode or in none (then C = I and
+    the outputs default to the states); D and f default to zeros; names
+    default to ``mode1, mode2, ...``. A domain becomes rows
+    ``Ex x + Eu u ≤ e`` (see :mod:`empc_cli.pwa` for the row order); domains
+    must be non-empty, must not overlap (only share boundaries) and must
+    cover the reachable state/input box, per combination of the discrete
+    input values (details in :mod:`empc_cli.pwa`).
 """
 
 from __future__ import annotations
@@ -78,6 +108,7 @@ import numpy as np
 from .errors import DimensionError, EmpcError, ProblemFileError
 from .problem import Problem, sha256_bytes
 from .schema import MAX_MATRIX_ENTRIES, MAX_NAME_LENGTH, _Ctx, _check_keys, _describe, _mapping, _name, _number
+from .pwa import _check_hybrid
 from .sections import _constraints, _model, _objective, _parameters
 from .yamlsource import MAX_FILE_BYTES, compose_text, read_source
 
@@ -195,7 +226,7 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
     ctx.names["N"] = float(N)
 
     _constants(ctx, data.get("constants"))
-    model, units = _model(ctx, data["model"])
+    model, units, kinds = _model(ctx, data["model"])
     nx, nu, ny = model.n_x, model.n_u, model.n_y
 
     cons_raw = data.get("constraints")
@@ -204,8 +235,9 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
     delta_u_form = cons.get("delta_u") is not None or obj.get("delta_u") is not None
 
     constraints = _constraints(ctx, cons, model)
-    objective = _objective(ctx, obj, model, delta_u_form)
+    objective = _objective(ctx, obj, model, delta_u_form, kinds)
     params = _parameters(ctx, data["parameters"], model, units, objective, delta_u_form)
+    _check_hybrid(ctx, model, kinds, constraints, params, N)
 
     return Problem(
         name=name,
@@ -218,6 +250,7 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
         source_sha256=sha,
         description=description,
         extra={"units": units},
+        input_kinds=kinds,
     )
 
 

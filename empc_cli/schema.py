@@ -240,6 +240,33 @@ def _weight(ctx, v, path, n):
     return W, lo > PSD_TOL * scale
 
 
+def _linear_weight(ctx, v, path, n, what="weight"):
+    """Weight of a 1-/∞-norm term ‖W v‖: any m×n matrix, a flat list (diagonal) or a scalar (× I).
+
+    No symmetry or definiteness is required; the entries must be finite.
+    """
+    v = _as_list(v)
+    if _is_seq(v) and len(v) > 0 and _is_seq(_as_list(v[0])):
+        W = _matrix(ctx, v, path)
+        if W.shape[1] != n:
+            raise ctx.err(path, f"expected an m×{n} matrix (any number of rows m), got {W.shape[0]}×{W.shape[1]}")
+    elif _is_seq(v):
+        _check_size(ctx, path, len(v))
+        if len(v) != n:
+            raise ctx.err(path, f"expected an m×{n} matrix (or {n} diagonal entries, or a scalar), got a list of {len(v)}")
+        W = np.diag([_number(ctx, x, path + (i,)) for i, x in enumerate(v)])
+    elif _is_scalarish(v):
+        _check_size(ctx, path, n * n)
+        W = _number(ctx, v, path) * np.eye(n)
+    else:
+        raise ctx.err(path, f"expected a matrix, a list (diagonal) or a number, got {_describe(v)}")
+    W = np.asarray(W, dtype=float).reshape(-1, n)
+    amax = float(np.max(np.abs(W))) if W.size else 0.0
+    if not math.isfinite(amax) or amax > 1e150:
+        raise ctx.err(path, "entries too large")
+    return W
+
+
 def _name(ctx, v, path) -> str:
     if not isinstance(v, str):
         raise ctx.err(path, f"expected a name, got {_describe(v)}")

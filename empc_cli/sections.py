@@ -26,16 +26,19 @@ from .problem import (
     Constraints,
     LTIModel,
     Objective,
+    PWAModel,
     Parameter,
     Penalty,
     Polytope,
     StepRange,
 )
 from .schema import (
+    PSD_TOL,
     _as_list,
     _check_keys,
     _describe,
     _is_seq,
+    _linear_weight,
     _mapping,
     _matrix,
     _name,
@@ -47,7 +50,7 @@ from .schema import (
 
 UNIT_RE = re.compile(r"[^\"'\\\x00-\x1f\x7f]{0,40}\Z")
 
-_MODEL_KEYS = ("sampling_time", "A", "B", "C", "D", "f", "states", "inputs", "outputs")
+_MODEL_KEYS = ("sampling_time", "A", "B", "C", "D", "f", "modes", "states", "inputs", "outputs")
 _CONSTRAINT_KEYS = ("states", "inputs", "outputs", "delta_u", "polytopes")
 _BOUND_KEYS = ("min", "max", "steps")
 _POLY_KEYS = ("states", "inputs", "rhs", "steps")
@@ -56,48 +59,74 @@ _PENALTY_KEYS = ("weight", "reference", "steps")
 _DU_PENALTY_KEYS = ("weight", "steps")
 _TERMINAL_KEYS = ("weight",)
 _SIGNAL_ITEM_KEYS = ("name", "unit")
+_INPUT_ITEM_KEYS = ("name", "type", "unit")
+INPUT_KINDS = ("continuous", "binary", "integer")
 _PARAM_BOUND_KEYS = ("min", "max")
 
 
-def _signal_names(ctx, raw, path, n, default):
-    """Names (and units) of a signal: ``[a, b]`` or ``[{name: a, unit: m}, ...]``."""
+def _signal_names(ctx, raw, path, n, default, with_kinds=False):
+    """Names (and units) of a signal: ``[a, b]`` or ``[{name: a, unit: m}, ...]``.
+
+    With ``with_kinds`` (inputs) items may also carry ``type: continuous |
+    binary | integer`` and a third tuple, the kinds, is returned.
+    """
     if raw is None:
-        return tuple(default), ("",) * n
+        return (tuple(default), ("",) * n) + ((("continuous",) * n,) if with_kinds else ())
     raw = _as_list(raw)
     if not _is_seq(raw):
         raise ctx.err(path, f"expected a list of {n} names, got {_describe(raw)}")
     if len(raw) != n:
         raise ctx.err(path, f"expected {n} name{'s' if n != 1 else ''}, got {len(raw)}")
-    names, units = [], []
+    names, units, kinds = [], [], []
     for i, item in enumerate(raw):
         p = path + (i,)
         unit = ""
+        kind = "continuous"
         if isinstance(item, Mapping):
             _mapping(ctx, item, p)
-            _check_keys(ctx, item, p, _SIGNAL_ITEM_KEYS, ("name",))
+            _check_keys(ctx, item, p, _INPUT_ITEM_KEYS if with_kinds else _SIGNAL_ITEM_KEYS, ("name",))
             nm = _name(ctx, item["name"], p + ("name",))
             if item.get("unit") is not None:
                 unit = item["unit"]
                 if not isinstance(unit, str) or not UNIT_RE.match(unit):
                     raise ctx.err(p + ("unit",), f"expected a short unit text (≤ 40 printable characters, no quotes or backslashes), got {_describe(unit)}")
+            if item.get("type") is not None:
+                kind = item["type"]
+                if not isinstance(kind, str) or kind not in INPUT_KINDS:
+                    close = difflib.get_close_matches(kind, INPUT_KINDS, n=1) if isinstance(kind, str) else []
+                    hint = f"; did you mean {close[0]!r}?" if close else ""
+                    raise ctx.err(p + ("type",), f"expected one of {', '.join(INPUT_KINDS)}, got {_describe(kind)}{hint}")
         else:
             nm = _name(ctx, item, p)
         if nm in names:
             raise ctx.err(p, f"duplicate name {nm!r}")
         names.append(nm)
         units.append(unit)
-    return tuple(names), tuple(units)
+        kinds.append(kind)
+    return (tuple(names), tuple(units)) + ((tuple(kinds),) if with_kinds else ())
 
 
 def _model(ctx, raw):
+    """The model section: ``(model, units, input_kinds)``; an LTI or (with ``modes``) a PWA model."""
     path = ("model",)
     m = _mapping(ctx, raw, path)
-    _check_keys(ctx, m, path, _MODEL_KEYS, ("A", "B"))
+    pwa = m.get("modes") is not None
+    _check_keys(ctx, m, path, _MODEL_KEYS, () if pwa else ("A", "B"))
     Ts = None
     if m.get("sampling_time") is not None:
         Ts = _number(ctx, m["sampling_time"], path + ("sampling_time",))
         if Ts <= 0:
             raise ctx.err(path + ("sampling_time",), f"must be positive, got {Ts:g}")
+    if pwa:
+        from .pwa import _modes
+
+        for k in ("A", "B", "C", "D", "f"):
+            if m.get(k) is not None:
+                raise ctx.err(path + (k,), f"not allowed together with model.modes (give {k} in each mode)")
+        modes, c_given = _modes(ctx, m["modes"], path + ("modes",))
+        nx, nu, ny = modes[0].A.shape[0], modes[0].B.shape[1], modes[0].C.shape[0]
+        sn, su, un, uu, kinds, yn, yu = _model_names(ctx, m, path, nx, nu, ny, c_given)
+        return PWAModel(modes, Ts, sn, un, yn), {"states": su, "inputs": uu, "outputs": yu}, kinds
     A = _matrix(ctx, m["A"], path + ("A",))
     nx = A.shape[0]
     if A.shape[1] != nx:
@@ -108,14 +137,26 @@ def _model(ctx, raw):
     ny = nx if C is None else C.shape[0]
     D = None if m.get("D") is None else _matrix(ctx, m["D"], path + ("D",), ny, nu)
     f = None if m.get("f") is None else _vector(ctx, m["f"], path + ("f",), nx)
-    sn, su = _signal_names(ctx, m.get("states"), path + ("states",), nx, [f"x{i + 1}" for i in range(nx)])
-    un, uu = _signal_names(ctx, m.get("inputs"), path + ("inputs",), nu, [f"u{i + 1}" for i in range(nu)])
-    default_y = sn if C is None else [f"y{i + 1}" for i in range(ny)]
-    yn, yu = _signal_names(ctx, m.get("outputs"), path + ("outputs",), ny, default_y)
-    if C is None and m.get("outputs") is None:
-        yu = su
+    sn, su, un, uu, kinds, yn, yu = _model_names(ctx, m, path, nx, nu, ny, C is not None)
     model = LTIModel.create(A, B, C, D, f, Ts, sn, un, yn)
-    return model, {"states": su, "inputs": uu, "outputs": yu}
+    return model, {"states": su, "inputs": uu, "outputs": yu}, kinds
+
+
+def _model_names(ctx, m, path, nx, nu, ny, c_given):
+    sn, su = _signal_names(ctx, m.get("states"), path + ("states",), nx, [f"x{i + 1}" for i in range(nx)])
+    un, uu, kinds = _signal_names(ctx, m.get("inputs"), path + ("inputs",), nu, [f"u{i + 1}" for i in range(nu)], True)
+    default_y = [f"y{i + 1}" for i in range(ny)] if c_given else sn
+    yn, yu = _signal_names(ctx, m.get("outputs"), path + ("outputs",), ny, default_y)
+    if not c_given and m.get("outputs") is None:
+        yu = su
+    return sn, su, un, uu, kinds, yn, yu
+
+
+def _d_zero(model) -> bool:
+    """Whether D = 0 (in every mode of a PWA model)."""
+    if isinstance(model, PWAModel):
+        return not any(np.any(md.D) for md in model.modes)
+    return not np.any(model.D)
 
 
 def _bounds(ctx, raw, path, n, default, hi, hi_label):
@@ -136,12 +177,12 @@ def _bounds(ctx, raw, path, n, default, hi, hi_label):
     return Bounds(freeze(lb), freeze(ub), steps)
 
 
-def _constraints(ctx, m, model: LTIModel) -> Constraints:
+def _constraints(ctx, m, model) -> Constraints:
     path = ("constraints",)
     _check_keys(ctx, m, path, _CONSTRAINT_KEYS)
     N = ctx.N
     nx, nu, ny = model.n_x, model.n_u, model.n_y
-    d_zero = not np.any(model.D)
+    d_zero = _d_zero(model)
     y_hi, y_label = (N, "N") if d_zero else (N - 1, "N-1")
     out = {}
     if m.get("states") is not None:
@@ -186,10 +227,21 @@ def _polytope(ctx, raw, path, nx, nu) -> Polytope:
     return Polytope(freeze(np.ascontiguousarray(Ex)), freeze(np.ascontiguousarray(Eu)), freeze(e), steps)
 
 
-def _penalty(ctx, raw, path, n, hi, hi_label, allow_reference=True):
+def _penalty(ctx, raw, path, n, hi, hi_label, allow_reference=True, norm=2, keep=None):
+    """A penalty and whether its weight makes it strictly convex.
+
+    Norm 2: W symmetric PSD; "strictly convex" means W[keep][:, keep] is PD
+    (``keep``: the continuous components; all when ``None``). Norm 1/∞: W any
+    m×n matrix, no definiteness (the flag is False).
+    """
     m = _mapping(ctx, raw, path)
     _check_keys(ctx, m, path, _PENALTY_KEYS if allow_reference else _DU_PENALTY_KEYS, ("weight",))
-    W, pd = _weight(ctx, m["weight"], path + ("weight",), n)
+    if norm == 2:
+        W, pd = _weight(ctx, m["weight"], path + ("weight",), n)
+        if keep is not None:
+            pd = _is_pd(W[np.ix_(keep, keep)])
+    else:
+        W, pd = _linear_weight(ctx, m["weight"], path + ("weight",), n), False
     free = False
     ref = np.zeros(n)
     r = m.get("reference")
@@ -201,48 +253,67 @@ def _penalty(ctx, raw, path, n, hi, hi_label, allow_reference=True):
     return Penalty(freeze(np.ascontiguousarray(W)), steps, freeze(ref), free), pd
 
 
-def _objective(ctx, m, model: LTIModel, delta_u_form: bool) -> Objective:
+def _is_pd(W) -> bool:
+    if W.size == 0:
+        return True
+    eig = np.linalg.eigvalsh(0.5 * (W + W.T))
+    scale = float(np.max(np.abs(eig)))
+    return bool(float(np.min(eig)) > PSD_TOL * scale)
+
+
+def _objective(ctx, m, model, delta_u_form: bool, kinds=None) -> Objective:
     path = ("objective",)
     _check_keys(ctx, m, path, _OBJECTIVE_KEYS)
     N = ctx.N
     nx, nu, ny = model.n_x, model.n_u, model.n_y
-    _norm(ctx, m.get("norm"), path + ("norm",))
-    d_zero = not np.any(model.D)
+    norm = _norm(ctx, m.get("norm"), path + ("norm",))
+    d_zero = _d_zero(model)
+    # only the continuous inputs need a strictly convex cost (binary/integer ones are fixed per sequence)
+    keep = None
+    if kinds is not None and any(k != "continuous" for k in kinds):
+        keep = [i for i, k in enumerate(kinds) if k == "continuous"]
     pens, pd = {}, {}
     if m.get("states") is not None:
-        pens["states"], pd["states"] = _penalty(ctx, m["states"], path + ("states",), nx, N, "N")
+        pens["states"], pd["states"] = _penalty(ctx, m["states"], path + ("states",), nx, N, "N", norm=norm)
     if m.get("outputs") is not None:
         hi, label = (N, "N") if d_zero else (N - 1, "N-1")
-        pens["outputs"], pd["outputs"] = _penalty(ctx, m["outputs"], path + ("outputs",), ny, hi, label)
+        pens["outputs"], pd["outputs"] = _penalty(ctx, m["outputs"], path + ("outputs",), ny, hi, label, norm=norm)
     if m.get("inputs") is not None:
-        pens["inputs"], pd["inputs"] = _penalty(ctx, m["inputs"], path + ("inputs",), nu, N - 1, "N-1")
+        pens["inputs"], pd["inputs"] = _penalty(ctx, m["inputs"], path + ("inputs",), nu, N - 1, "N-1", norm=norm, keep=keep)
     if m.get("delta_u") is not None:
-        pens["delta_u"], pd["delta_u"] = _penalty(ctx, m["delta_u"], path + ("delta_u",), nu, N - 1, "N-1", allow_reference=False)
+        pens["delta_u"], pd["delta_u"] = _penalty(
+            ctx, m["delta_u"], path + ("delta_u",), nu, N - 1, "N-1", allow_reference=False, norm=norm, keep=keep
+        )
 
-    _check_convex(ctx, pens, pd, delta_u_form)
-    terminal, source = _terminal(ctx, m, path + ("terminal",), model, pens, delta_u_form)
-    return Objective(norm=2, terminal=terminal, terminal_source=source, **pens)
+    if norm == 2 and (keep is None or keep):
+        _check_convex(ctx, pens, pd, delta_u_form)
+    terminal, source = _terminal(ctx, m, path + ("terminal",), model, pens, delta_u_form, norm)
+    return Objective(norm=norm, terminal=terminal, terminal_source=source, **pens)
+
+
+_NORM_EXPECTED = "expected 2 (quadratic cost), 1 or inf (linear cost)"
 
 
 def _norm(ctx, v, path):
+    """``objective.norm``: 2 (default), 1 or ``math.inf`` (``inf``, ``infinity``, ``.inf``)."""
     if v is None:
-        return
+        return 2
     if isinstance(v, (bool, np.bool_)):
-        raise ctx.err(path, f"expected 2, got {_describe(v)}")
-    if isinstance(v, str) and v.strip().lower() in ("inf", "infinity", "+inf"):
+        raise ctx.err(path, f"{_NORM_EXPECTED}, got {_describe(v)}")
+    if isinstance(v, str) and v.strip().lower() in ("inf", "infinity", "+inf", "+infinity"):
         x = math.inf
     elif isinstance(v, (int, float, str, np.integer, np.floating)):
         try:
             x = _number(ctx, v, path, allow_inf=True)
         except ProblemFileError:
-            raise ctx.err(path, f"expected 2, got {_describe(v)}") from None
+            raise ctx.err(path, f"{_NORM_EXPECTED}, got {_describe(v)}") from None
     else:
-        raise ctx.err(path, f"expected 2, got {_describe(v)}")
-    if x == 2:
-        return
-    if x == 1 or x == math.inf:
-        raise ctx.err(path, f"norm {'inf' if x == math.inf else 1} is not supported yet (only 2)")
-    raise ctx.err(path, f"expected 2 (1 and inf are reserved, not supported yet), got {_describe(v)}")
+        raise ctx.err(path, f"{_NORM_EXPECTED}, got {_describe(v)}")
+    if x == 2 or x == 1:
+        return int(x)
+    if x == math.inf:
+        return math.inf
+    raise ctx.err(path, f"{_NORM_EXPECTED}, got {_describe(v)}")
 
 
 def _check_convex(ctx, pens, pd, delta_u_form):
@@ -283,12 +354,16 @@ def _check_convex(ctx, pens, pd, delta_u_form):
     )
 
 
-def _terminal(ctx, m, path, model, pens, delta_u_form):
+def _terminal(ctx, m, path, model, pens, delta_u_form, norm=2):
     v = m.get("terminal")
     if v is None or (isinstance(v, str) and v.strip().lower() == "none"):
         return None, None
     nx = model.n_x
     if isinstance(v, str) and v.strip().lower() == "lqr":
+        if norm != 2:
+            raise ctx.err(path, "lqr needs norm 2 (give {weight: ...}, an m×n_x matrix, for norm 1/inf)")
+        if isinstance(model, PWAModel):
+            raise ctx.err(path, "lqr needs an LTI model (give {weight: ...} for a PWA model)")
         if delta_u_form:
             raise ctx.err(path, "terminal: lqr is not supported with delta_u (give a weight)")
         if "states" not in pens:
@@ -300,7 +375,10 @@ def _terminal(ctx, m, path, model, pens, delta_u_form):
     if isinstance(v, Mapping):
         mm = _mapping(ctx, v, path)
         _check_keys(ctx, mm, path, _TERMINAL_KEYS, ("weight",))
-        P, _ = _weight(ctx, mm["weight"], path + ("weight",), nx)
+        if norm != 2:
+            P = _linear_weight(ctx, mm["weight"], path + ("weight",), nx)
+        else:
+            P, _ = _weight(ctx, mm["weight"], path + ("weight",), nx)
         return freeze(np.ascontiguousarray(P)), "given"
     raise ctx.err(path, f"expected lqr, none or {{weight: ...}}, got {_describe(v)}")
 

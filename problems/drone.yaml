@@ -44,7 +44,7 @@ constraints:
   delta_u: {min: [-0.005], max: [0.005]}
 
 objective:
-  norm: 2                         # only the 2-norm (quadratic cost) for now
+  norm: 2                         # 2: quadratic cost (1 and inf: linear costs)
   outputs:                        # Σ_{k=0}^{N-1} (y_k − r)' Qy (y_k − r)
     weight: [[500, 0],
              [0, 2000]]           # also accepted: [500, 2000] (diagonal) or a scalar (× I)

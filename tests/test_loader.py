@@ -298,7 +298,7 @@ def test_deep_nesting_is_an_error():
 @pytest.mark.parametrize(
     "mutate, fragment",
     [
-        (lambda d: d["objective"].update(norm="inf"), "objective.norm: norm inf is not supported yet"),
+        (lambda d: d["objective"].update(norm="-inf"), "objective.norm: expected 2"),
         (lambda d: d["objective"].update(norm=3), "objective.norm: expected 2"),
         (lambda d: d.update(horizon=0), "horizon: expected a positive integer, got 0"),
         (lambda d: d.update(horizon=2.5), "horizon: expected a positive integer"),

@@ -33,7 +33,9 @@ def verify(
     problems: List[Path] = typer.Argument(..., help="Problem YAML files.", show_default=False),
     samples: int = typer.Option(2000, "--samples", "-n", min=1, max=10_000_000, help="Parameter samples per problem."),
     seed: int = typer.Option(0, "--seed", help="Random seed of the sampler."),
-    solver: str = typer.Option("cvxpy", "--solver", help="Online solver plugin (see `empc plugins`)."),
+    solver: Optional[str] = typer.Option(None, "--solver",
+                                         help="Online solver plugin (see `empc plugins`); default: the first that handles the problem's kind.",
+                                         show_default=False),
     tiebreak: Optional[str] = typer.Option(None, "--tiebreak", help="Tiebreak of the in-memory law; default: the export's."),
     atol: float = typer.Option(1e-6, "--atol", help="Absolute tolerance on u0."),
     out: Path = OutOpt,
@@ -54,18 +56,19 @@ def verify(
         if tiebreak is not None and tiebreak not in ("first-region", "obj"):
             fail(f"--tiebreak: must be first-region or obj, got {tiebreak!r}")
         registry = default_registry()
-        plugin = registry.get("solver", solver)
-        registry.check_requirements("solver", solver)
         loaded = [load_problem(p) for p in problems]
         reports = []
         for problem in loaded:
+            name = solver or _default_solver(registry, problem.kind)
+            plugin = registry.get("solver", name)
+            registry.check_requirements("solver", name)
             if problem.kind not in plugin.capabilities.problems:
-                fail(f"solver {solver!r} cannot solve {problem.kind} problems")
+                fail(f"solver {name!r} cannot solve {problem.kind} problems")
             partition, fresh = stored_partition(problem, out)
             if partition is None:
                 fail(f"{out}/{problem.name}.partition.npz: missing; run `empc solve {problem.source}`")
             if not fresh:  # the law belongs to another version of the problem: nothing to sample
-                reports.append(VerifyReport(name=problem.name, samples=0, solver=solver, stale=[
+                reports.append(VerifyReport(name=problem.name, samples=0, solver=name, stale=[
                     f"{out}/{problem.name}.partition.npz is stale (the problem changed); "
                     f"run `empc solve {problem.source}` and `empc export`"]))
                 continue
@@ -96,6 +99,14 @@ def verify(
                       file=sys.stderr)
         if not all(r.ok for r in reports):
             raise typer.Exit(1)
+
+
+def _default_solver(registry, kind: str) -> str:
+    """The online solver for a problem kind: cvxpy where it applies, else the first capable one."""
+    able = registry.find("solver", problem=kind)
+    if not able:
+        fail(f"no installed online solver handles {kind} problems (see `empc plugins`)")
+    return "cvxpy" if "cvxpy" in able else able[0]
 
 
 def _fmt_theta(theta) -> str:

@@ -1,0 +1,9 @@
+# expect: model.modes: expected at least 2 modes, got 1
+model:
+  modes:   # <-- here
+    - {A: [[1, 1], [0, 1]], B: [[0.5], [1]], domain: {states: {max: [0, inf]}}}
+objective:
+  states: {weight: 1}
+  inputs: {weight: 1}
+horizon: 3
+parameters: {x1: [-5, 5], x2: [-5, 5]}

@@ -1,0 +1,10 @@
+# expect: objective.norm: expected 2 (quadratic cost), 1 or inf (linear cost), got 3
+model:
+  A: [[1, 1], [0, 1]]
+  B: [[0.5], [1]]
+objective:
+  norm: 3    # <-- here
+  states: {weight: 1}
+  inputs: {weight: 1}
+horizon: 10
+parameters: {x1: [-5, 5], x2: [-5, 5]}
