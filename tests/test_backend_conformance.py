@@ -23,7 +23,9 @@ from empc_cli.errors import BackendError
 from empc_cli.plugin_api import BackendResult, SolveOptions
 from empc_cli.program import MPQP
 
-BACKENDS = sorted(entry_points(group="empc.backends"), key=lambda ep: ep.name)
+# every installed backend that declares it solves mpQPs must pass this suite
+BACKENDS = sorted((ep for ep in entry_points(group="empc.backends") if "mpqp" in ep.load().capabilities.programs),
+                  key=lambda ep: ep.name)
 CASES = {c.name: c for c in cp.all_cases()}
 HOLE_TOL = 1e-6  # scaled units
 Z_TOL = 1e-5

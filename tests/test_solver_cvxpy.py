@@ -42,7 +42,7 @@ def test_protocol_and_capabilities():
     assert solver.name == "cvxpy"
     assert isinstance(solver.version, str) and solver.version
     assert isinstance(solver.capabilities, Capabilities)
-    assert solver.capabilities.problems == frozenset({"lti-quadratic"})
+    assert solver.capabilities.problems == frozenset({"lti-quadratic", "lti-linear"})
     assert solver.capabilities.requires == ("cvxpy",)
     assert solver.available() is True
 
@@ -155,3 +155,60 @@ def test_solve_mpqp_hand_derived():
     assert J == pytest.approx(0.5 * 4 * 0.64 + 2 * -1.8 * -0.8 + 0.5 * 2 * 1.8**2)
     infeasible = MPQP.create([[4.0]], None, None, [[1.0], [-1.0]], [0.0, -1.0], None, [-1.0], [1.0])
     assert solve_mpqp(infeasible, np.array([0.0]))[0] is Status.INFEASIBLE
+
+
+def test_fixed_u0_quadratic():
+    """J(u) = u² + (x + u)²: with u_0 fixed to v the cost is v² + (x + v)²; outside |u| ≤ 1: infeasible."""
+    problem = scalar_problem(u_bound=1.0)
+    for x, v in ((1.0, 0.0), (-1.5, 0.3), (2.0, -1.0)):
+        res = solver.solve(problem, np.array([x]), u0=np.array([v]))
+        assert res.status is Status.OPTIMAL, res.message
+        assert res.u0[0] == v and res.inputs[0, 0] == v
+        assert res.cost == pytest.approx(v * v + (x + v) ** 2, rel=1e-9, abs=1e-12)
+    free = solver.solve(problem, np.array([1.0]))
+    assert solver.solve(problem, np.array([1.0]), u0=free.u0).cost == pytest.approx(free.cost, rel=1e-9)
+    assert solver.solve(problem, np.array([1.0]), u0=[1.2]).status is Status.INFEASIBLE
+    assert solver.solve(problem, np.array([1.0]), u0=[1.0 + 0.5 * FEAS_TOL]).status is Status.OPTIMAL
+    assert feasibility_margin(problem, np.array([1.0]), u0=[1.2]) == pytest.approx(0.2, rel=1e-6)
+    assert solver.solve(problem, np.array([1.0]), u0=[0.0, 1.0]).status is Status.ERROR
+    assert solver.solve(problem, np.array([1.0]), u0=[np.nan]).status is Status.ERROR
+    # the unfixed solve is unaffected by an earlier fixed one (shared cached formulation)
+    assert solver.solve(problem, np.array([1.0])).cost == pytest.approx(0.5)
+
+
+def test_fixed_u0_delta_u_form():
+    """Δu form: u_0 = v means Δu_0 = v − u_prev, so |Δu| ≤ 0.1 makes v = u_prev ± 0.2 infeasible."""
+    model = LTIModel.create([[1.0]], [[1.0]])
+    obj = Objective(states=Penalty(np.eye(1), StepRange(0, 2), np.zeros(1)),
+                    delta_u=Penalty(np.eye(1), StepRange(0, 2), np.zeros(1)))
+    cons = Constraints(delta_u=Bounds(np.array([-0.1]), np.array([0.1]), StepRange(0, 2)))
+    params = (Parameter("x", -1, 1, "state", 0), Parameter("u_prev", -1, 1, "input_prev", 0))
+    problem = Problem("du", model, cons, obj, 3, params)
+    theta = np.array([0.0, 0.8])
+    free = solver.solve(problem, theta)
+    fixed = solver.solve(problem, theta, u0=[0.75])
+    assert fixed.status is Status.OPTIMAL and fixed.u0[0] == 0.75
+    assert fixed.cost > free.cost
+    assert solver.solve(problem, theta, u0=free.u0).cost == pytest.approx(free.cost, rel=1e-7)
+    assert solver.solve(problem, theta, u0=[0.6]).status is Status.INFEASIBLE
+
+
+def test_lti_linear_prints_nothing():
+    """HiGHS' banner (printed by highspy's first Highs()) must not reach stdout: fresh process."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np, math\n"
+        "from empc_cli.problem import *\n"
+        "from empc_solver_cvxpy import solver\n"
+        "m = LTIModel.create([[1.0]], [[1.0]])\n"
+        "o = Objective(norm=math.inf, inputs=Penalty(np.eye(1), StepRange(0, 1), np.zeros(1)), terminal=np.eye(1))\n"
+        "c = Constraints(inputs=Bounds(np.array([-1.0]), np.array([1.0]), StepRange(0, 1)))\n"
+        "p = Problem('p', m, c, o, 2, (Parameter('x', -1, 1, 'state', 0),))\n"
+        "r = solver.solve(p, np.array([0.5]))\n"
+        "assert r.status.value == 'optimal' and abs(r.cost - 0.5) < 1e-8, r\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout == ""

@@ -60,6 +60,7 @@ def solve(
     backend: str = typer.Option(None, "--backend", "-b",
                                 help="Backend plugin (see `empc plugins`); default: the one for the problem's program kind.",
                                 show_default=False),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, max=256, help="Local worker processes (hybrid: sequences in parallel)."),
     out: Path = OutOpt,
     debug: bool = DebugOpt,
     quiet: bool = QuietOpt,
@@ -67,13 +68,15 @@ def solve(
 ) -> None:
     """Compute the explicit law of each problem and save it as out/<name>.partition.npz."""
     from ..api import partition_path
+    from ..plugin_api import SolveOptions
 
     with guarded(debug):
         loaded = load_problems(problems)
+        options = SolveOptions(jobs=jobs)
         results = []
         for problem in loaded:
             t0 = time.perf_counter()
-            partition = solve_with_progress(problem, backend, quiet or json_out)
+            partition = solve_with_progress(problem, backend, quiet or json_out, options)
             path = partition.save(partition_path(out, problem.name))
             row = summary(partition, path)
             row["wall_s"] = round(time.perf_counter() - t0, 4)
@@ -83,6 +86,7 @@ def solve(
                     f"[green]✓[/] {problem.name}: {partition.n_regions} regions, "
                     f"{partition.n_theta} parameters, {partition.n_u} input(s), backend {partition.metadata['backend']}, "
                     f"{row['solve_s']:.3f} s → {path}"
+                    + ("" if partition.continuous else " (overlapping regions: export with --tiebreak obj)")
                 )
         if json_out:
             emit_json(results)

@@ -13,15 +13,28 @@ Speed
     model is mutated per solve: not thread-safe — use processes for parallel
     verification.)
 
+Problem kinds
+    ``lti-quadratic`` (2-norm, a QP) and ``lti-linear`` (1/∞ norms written
+    directly as ``cp.norm1``/``cp.norm_inf`` of ``W (v_k − r)`` per step — no
+    slack variables of ours — an LP). Hybrid problems are not handled here.
+
 Solver
-    ``DAQP`` when cvxpy has it (exact active-set solutions), else ``CLARABEL``
-    with tolerances 1e-10; CLARABEL is also the fallback when the first
-    answer does not pass the re-check.
+    QPs: ``DAQP`` when cvxpy has it (exact active-set solutions), else
+    ``CLARABEL`` with tolerances 1e-10; CLARABEL is also the fallback when the
+    first answer does not pass the re-check. LPs: ``HIGHS`` (simplex: a vertex
+    solution; silent), else/fallback ``CLARABEL`` (tight tolerances).
+
+Fixed first input
+    ``solve(problem, θ, u0=v)`` adds the equality ``u_0 = v`` (in Δu form
+    this is ``Δu_0 = v − u_prev``); the returned trajectory has ``u_0 = v``
+    exactly, and the re-check, the phase-1 LP and the cost all include it
+    (``u_0`` is not relaxed). An infeasible ``v`` gives INFEASIBLE.
 
 Re-check (the solver's status is not trusted)
     From the returned input sequence the trajectory is re-simulated with the
     model, every constraint is evaluated on it and the cost J is recomputed
-    (no ½ factor, exactly the Problem's definition). A row ``g ≤ h`` counts as
+    (no ½ factor, exactly the Problem's definition; ``‖W e‖_1``/``‖W e‖_∞``
+    terms for norm 1/∞). A row ``g ≤ h`` counts as
     satisfied when ``(g − h) / scale ≤ FEAS_TOL`` with ``scale = max(1, |h|)``
     (polytope rows: ``max(1, |e_i|, ‖[Ex_i Eu_i]‖_∞)``) and ``FEAS_TOL = 1e-7``.
 
@@ -141,25 +154,49 @@ def _cost(problem, parts, U) -> float:
     """J recomputed from the re-simulated trajectory (no ½ factor)."""
     X, Yo, DU = _simulate(problem, parts, U)
     obj = problem.objective
+    norm = _norm_of(problem)
     total = 0.0
     for name, traj, ref in (("states", X, parts["r_states"]), ("outputs", Yo, parts["r_outputs"]),
                             ("inputs", U, parts["r_inputs"]), ("delta_u", DU, None)):
         pen = getattr(obj, name)
         if pen is None:
             continue
-        W = np.asarray(pen.weight, dtype=float)
+        W = np.asarray(pen.weight, dtype=float).reshape(-1, traj.shape[1])
         for k in pen.steps.steps():
             e = traj[k] - ref if ref is not None else traj[k]
-            total += float(e @ W @ e)
+            total += _term(e, W, norm)
     if obj.terminal is not None:
         e = X[int(problem.horizon)] - parts["r_states"]
-        total += float(e @ np.asarray(obj.terminal, dtype=float) @ e)
+        total += _term(e, np.asarray(obj.terminal, dtype=float).reshape(-1, X.shape[1]), norm)
     return total
+
+
+def _norm_of(problem):
+    """2, 1 or inf; ValueError otherwise."""
+    norm = problem.objective.norm
+    try:
+        val = float(norm)
+    except (TypeError, ValueError):
+        raise ValueError(f"objective.norm: expected 1, 2 or inf, got {norm!r}") from None
+    if val in (1.0, 2.0):
+        return int(val)
+    if np.isinf(val) and val > 0:
+        return np.inf
+    raise ValueError(f"objective.norm: expected 1, 2 or inf, got {norm!r}")
+
+
+def _term(e, W, norm) -> float:
+    if norm == 2:
+        return float(e @ W @ e)
+    We = W @ e
+    if not We.size:
+        return 0.0
+    return float(np.abs(We).sum()) if norm == 1 else float(np.abs(We).max())
 
 
 # -------------------------------------------------------------- formulation
 class _Formulation:
-    """The cvxpy model of one Problem: a QP and (lazily) its phase-1 LP."""
+    """The cvxpy model of one Problem: the QP/LP and (lazily) its phase-1 LP, each with and without u_0 fixed."""
 
     def __init__(self, problem):
         import cvxpy as cp
@@ -170,8 +207,8 @@ class _Formulation:
         N = int(problem.horizon)
         if N < 1:
             raise ValueError(f"horizon: expected N ≥ 1, got {N}")
-        if problem.objective.norm != 2:
-            raise ValueError(f"objective.norm: only the 2-norm is supported, got {problem.objective.norm}")
+        self.norm = _norm_of(problem)
+        self.linear = self.norm != 2
         self.N, self.nx, self.nu = N, m.n_x, m.n_u
         p = problem.n_theta
         maps = problem.theta_maps()
@@ -180,11 +217,12 @@ class _Formulation:
         self.p = p
         self.theta = cp.Parameter(max(p, 1), name="theta")
         self.relax = cp.Parameter(nonneg=True, name="relax", value=0.0)
+        self.u0fix = cp.Parameter(m.n_u, name="u0_fixed", value=np.zeros(m.n_u))
         self.maps = maps
         self._problem = problem
-        self.qp, self.U = self._build(mode="qp")
-        self.lp = None  # built on first need
-        self.lp_U = None
+        self.built = {}  # (which, fixed) -> (cvxpy Problem, U variable); built on first need
+        self.built[("qp", False)] = self._build(mode="qp")
+        self.qp, self.U = self.built[("qp", False)]
         self.solvers = cp.installed_solvers()
         self._problem = None  # do not keep the problem alive through the cache
 
@@ -192,7 +230,7 @@ class _Formulation:
         M, c = self.maps[key]
         return M @ self.theta + c
 
-    def _build(self, mode):
+    def _build(self, mode, fixed=False):
         cp = self.cp
         prob = self._problem
         m, N = prob.model, self.N
@@ -200,6 +238,8 @@ class _Formulation:
         U = cp.Variable((N, m.n_u), name="u")
         cons = [X[0] == self._affine("x0"),
                 X[1:] == X[:-1] @ m.A.T + U @ m.B.T + np.tile(m.f, (N, 1))]
+        if fixed:
+            cons.append(U[0] == self.u0fix)
         uprev = cp.reshape(self._affine("u_prev"), (1, m.n_u), order="C")
         DU = U - (uprev if N == 1 else cp.vstack([uprev, U[:-1]]))
         Yo = X[:N] @ m.C.T + U @ m.D.T
@@ -262,32 +302,55 @@ class _Formulation:
                 continue
             if ks.start < 0 or ks.stop - 1 > last_pen[name]:
                 raise ValueError(f"objective.{name}.steps: {pen.steps.first}..{pen.steps.last} outside 0..{last_pen[name]}")
-            L = _sqrt_psd(pen.weight, f"objective.{name}")
+            if self.linear:
+                L = np.asarray(pen.weight, dtype=float)
+                if L.ndim != 2 or L.shape[1] != dims[name]:
+                    raise ValueError(f"objective.{name}.weight: expected m×{dims[name]}, got shape {L.shape}")
+                L = L[np.any(L != 0.0, axis=1)]
+            else:
+                L = _sqrt_psd(pen.weight, f"objective.{name}")
             if L.shape[0] == 0:
                 continue
             E = sig[name][ks.start:ks.stop]
             if refs[name] is not None:
                 r = cp.reshape(self._affine(refs[name]), (1, dims[name]), order="C")
                 E = E - np.ones((len(ks), 1)) @ r
-            terms.append(cp.sum_squares(E @ L.T))
+            if not self.linear:
+                terms.append(cp.sum_squares(E @ L.T))
+            elif self.norm == 1:
+                terms.append(cp.sum(cp.abs(E @ L.T)))
+            else:  # Σ_k ‖W e_k‖_∞
+                terms.append(cp.sum(cp.max(cp.abs(E @ L.T), axis=1)))
         if obj.terminal is not None:
-            L = _sqrt_psd(obj.terminal, "objective.terminal")
+            if self.linear:
+                L = np.asarray(obj.terminal, dtype=float)
+                if L.ndim != 2 or L.shape[1] != m.n_x:
+                    raise ValueError(f"objective.terminal: expected m×{m.n_x}, got shape {L.shape}")
+                L = L[np.any(L != 0.0, axis=1)]
+            else:
+                L = _sqrt_psd(obj.terminal, "objective.terminal")
             if L.shape[0]:
-                terms.append(cp.sum_squares(L @ (X[N] - self._affine("r_states"))))
+                e = L @ (X[N] - self._affine("r_states"))
+                terms.append(cp.sum_squares(e) if not self.linear else cp.norm(e, 1 if self.norm == 1 else "inf"))
         objective = cp.Minimize(cp.sum(cp.hstack(terms)) if terms else cp.Constant(0.0))
         qp = cp.Problem(objective, cons)
         if not qp.is_dcp(dpp=True):  # pragma: no cover - defensive
             raise ValueError("internal: the cvxpy formulation is not DPP")
         return qp, U
 
-    def ensure_lp(self, problem):
-        if self.lp is None:
+    def get(self, problem, which, fixed=False):
+        """(cvxpy Problem, U variable) of ``which`` ("qp": the MPC problem, "lp": phase 1), u_0 fixed or not."""
+        key = (which, bool(fixed))
+        if key not in self.built:
             self._problem = problem
             try:
-                self.lp, self.lp_U = self._build(mode="lp")
+                self.built[key] = self._build(mode=which, fixed=fixed)
             finally:
                 self._problem = None
-        return self.lp
+        return self.built[key]
+
+    def ensure_lp(self, problem):
+        return self.get(problem, "lp")[0]
 
 
 _cache: "OrderedDict[int, _Formulation]" = OrderedDict()
@@ -306,12 +369,44 @@ def _formulation(problem) -> _Formulation:
     return form
 
 
-def _run(form: _Formulation, problem, which: str, solver: str):
+_highs_quiet = False
+
+
+def _quiet_highs() -> None:
+    """highspy prints a banner to stdout (fd 1) when its first ``Highs()`` is built,
+    before any option can be set; build that first one with fd 1 on /dev/null."""
+    global _highs_quiet
+    if _highs_quiet:
+        return
+    _highs_quiet = True
+    try:
+        import highspy
+    except ImportError:  # cvxpy's HIGHS interface will report it
+        return
+    import os
+    import sys
+
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):
+        return
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _run(form: _Formulation, problem, which: str, solver: str, fixed: bool = False):
     """Solve the QP or LP with ``solver``; returns (cvxpy status or 'exception: …', U or None)."""
     cp = form.cp
-    prob = form.qp if which == "qp" else form.ensure_lp(problem)
-    Uvar = form.U if which == "qp" else form.lp_U
+    prob, Uvar = form.get(problem, which, fixed)
     opts = {"DAQP": _DAQP_OPTS, "CLARABEL": _CLARABEL_OPTS}.get(solver, {})
+    if solver == "HIGHS":
+        _quiet_highs()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "may be inaccurate": we re-check anyway
@@ -321,6 +416,9 @@ def _run(form: _Formulation, problem, which: str, solver: str):
     U = Uvar.value
     if U is None or not np.all(np.isfinite(U)):
         U = None
+    elif fixed:  # u_0 = given is an equality of the model: snap the solver's rounding
+        U = np.array(U, dtype=float).reshape(form.N, form.nu)
+        U[0] = form.u0fix.value
     return str(prob.status), U
 
 
@@ -331,22 +429,30 @@ class CvxpySolver:
     name = "cvxpy"
     version = __version__
     capabilities = Capabilities(
-        problems=frozenset({"lti-quadratic"}),
+        problems=frozenset({"lti-quadratic", "lti-linear"}),
         requires=("cvxpy",),
-        notes=f"DAQP (else CLARABEL) on the direct formulation; feasibility tolerance {FEAS_TOL:g} (scaled)",
+        notes=(f"direct formulation; QPs: DAQP (else CLARABEL), LPs (1/inf norms): HIGHS (else CLARABEL); "
+               f"optional fixed u0; feasibility tolerance {FEAS_TOL:g} (scaled)"),
     )
     feas_tol = FEAS_TOL
 
     def available(self) -> bool:
         return importlib.util.find_spec("cvxpy") is not None
 
-    def feasibility_margin(self, problem, theta) -> float:
+    def feasibility_margin(self, problem, theta, u0=None) -> float:
         """Signed scaled constraint margin at θ (see :func:`feasibility_margin`); verify uses it at boundaries."""
-        return feasibility_margin(problem, theta)
+        return feasibility_margin(problem, theta, u0=u0)
 
     def _qp_solvers(self, form):
+        if form.linear:
+            order = [s for s in ("HIGHS", "CLARABEL") if s in form.solvers]
+            return order or [s for s in ("SCIPY", "SCS") if s in form.solvers][:1]
         order = [s for s in ("DAQP", "CLARABEL") if s in form.solvers]
         return order or [s for s in ("OSQP", "SCS") if s in form.solvers][:1]
+
+    def _relaxed_solvers(self, form):
+        order = self._qp_solvers(form)
+        return order if form.linear else order[::-1]  # QPs: CLARABEL first then; LPs: HiGHS still
 
     @staticmethod
     def _accept(form, problem, parts, U):
@@ -356,8 +462,8 @@ class CvxpySolver:
         viol = _max_violation(problem, parts, U)
         return (U, viol) if viol <= FEAS_TOL else None
 
-    def solve(self, problem, theta) -> OnlineResult:
-        """Solve the MPC problem at θ; see the module docstring for the decision rules."""
+    def solve(self, problem, theta, u0=None) -> OnlineResult:
+        """Solve the MPC problem at θ (with ``u0``: u_0 fixed to it); see the module docstring."""
         if getattr(problem, "kind", None) not in self.capabilities.problems:
             return OnlineResult(Status.ERROR, message=f"cvxpy solver: unsupported problem kind {getattr(problem, 'kind', None)!r}")
         try:
@@ -366,6 +472,14 @@ class CvxpySolver:
             return OnlineResult(Status.ERROR, message=str(exc))
         if not np.all(np.isfinite(theta)):
             return OnlineResult(Status.ERROR, message="theta: contains NaN or inf")
+        fixed = u0 is not None
+        if fixed:
+            try:
+                u0 = as_vector(u0, problem.model.n_u, name="u0")
+            except ValueError as exc:
+                return OnlineResult(Status.ERROR, message=str(exc))
+            if not np.all(np.isfinite(u0)):
+                return OnlineResult(Status.ERROR, message="u0: contains NaN or inf")
         try:
             form = _formulation(problem)
         except ValueError as exc:
@@ -373,10 +487,12 @@ class CvxpySolver:
         parts = problem.split_theta(theta)
         form.theta.value = theta if form.p else np.zeros(1)
         form.relax.value = 0.0
+        if fixed:
+            form.u0fix.value = u0
 
         notes = []
         for solver_name in self._qp_solvers(form):
-            status, U = _run(form, problem, "qp", solver_name)
+            status, U = _run(form, problem, "qp", solver_name, fixed)
             notes.append(f"{solver_name}: {status}")
             if status in ("optimal", "optimal_inaccurate"):
                 ok = self._accept(form, problem, parts, U)
@@ -387,7 +503,7 @@ class CvxpySolver:
                 break  # the phase-1 LP confirms or overrides it below
 
         # Decide feasibility with the phase-1 LP.
-        t_hat, why = self._phase1(form, problem, parts)
+        t_hat, why = self._phase1(form, problem, parts, fixed)
         notes.append(why)
         if t_hat is None:
             return OnlineResult(Status.ERROR, message="; ".join(notes))
@@ -395,8 +511,8 @@ class CvxpySolver:
             return OnlineResult(Status.INFEASIBLE, message="; ".join(notes))
         form.relax.value = min(max(t_hat, 0.0), FEAS_TOL)
         try:
-            for solver_name in self._qp_solvers(form)[::-1]:  # CLARABEL first now
-                status, U = _run(form, problem, "qp", solver_name)
+            for solver_name in self._relaxed_solvers(form):  # QPs: CLARABEL first now
+                status, U = _run(form, problem, "qp", solver_name, fixed)
                 notes.append(f"{solver_name} (relaxed by {form.relax.value:.1e}): {status}")
                 if status in ("optimal", "optimal_inaccurate"):
                     ok = self._accept(form, problem, parts, U)
@@ -407,12 +523,12 @@ class CvxpySolver:
         return OnlineResult(Status.ERROR, message="feasible within tolerance but no solution passed the re-check; "
                             + "; ".join(notes))
 
-    def _phase1(self, form, problem, parts):
+    def _phase1(self, form, problem, parts, fixed=False):
         lp_solvers = [s for s in ("CLARABEL", "HIGHS") if s in form.solvers]
         best = None
         msgs = []
         for s in lp_solvers:
-            status, U = _run(form, problem, "lp", s)
+            status, U = _run(form, problem, "lp", s, fixed)
             msgs.append(f"phase-1 {s}: {status}")
             if U is not None and status in ("optimal", "optimal_inaccurate"):
                 U = np.asarray(U, dtype=float).reshape(form.N, form.nu)
@@ -436,18 +552,21 @@ class CvxpySolver:
 solver = CvxpySolver()
 
 
-def feasibility_margin(problem, theta) -> float:
+def feasibility_margin(problem, theta, u0=None) -> float:
     """Signed feasibility margin at θ: ``min over inputs of the max scaled violation``.
 
     Negative: strictly feasible (clipped at −1); ≤ ``FEAS_TOL``: counted as
     feasible by :meth:`CvxpySolver.solve`; larger: infeasible. ``nan`` if the
     LP could not be solved; ``-1.0`` when the problem has no inequality
-    constraints at all.
+    constraints at all. With ``u0`` the first input is fixed to it (not relaxed).
     """
     theta = as_vector(theta, problem.n_theta, name="theta")
     form = _formulation(problem)
     form.theta.value = theta if form.p else np.zeros(1)
-    t_hat, _ = solver._phase1(form, problem, problem.split_theta(theta))
+    fixed = u0 is not None
+    if fixed:
+        form.u0fix.value = as_vector(u0, problem.model.n_u, name="u0")
+    t_hat, _ = solver._phase1(form, problem, problem.split_theta(theta), fixed)
     if t_hat is None:
         return float("nan")
     return float(max(t_hat, -1.0)) if np.isfinite(t_hat) else -1.0
@@ -457,7 +576,9 @@ def feasibility_margin(problem, theta) -> float:
 def solve_mpqp(program, theta):
     """Solve the canonical program at θ: ``min ½z'Hz + (Fθ+c)'z s.t. A z ≤ b + Sθ``.
 
-    Uses the ``daqp`` package directly (fallback cvxpy/CLARABEL). Rows with a
+    Uses the ``daqp`` package directly (fallback cvxpy/CLARABEL); an
+    :class:`~empc_cli.program.MPLP` (or a zero Hessian) with scipy's HiGHS
+    (``linprog``), n_z = 0 by checking the rows alone. Rows with a
     zero z-part are decided here (infeasible when ``b + Sθ < −FEAS_TOL·max(1, |b|)``)
     and not passed to the QP solver.
 
@@ -479,12 +600,40 @@ def solve_mpqp(program, theta):
         return Status.INFEASIBLE, None, None
     keep = ~zero
     Ak, rk, ek = A[keep], rhs[keep], eq[keep]
+    if H.shape[0] == 0:
+        z = np.zeros(0)
+        return Status.OPTIMAL, z, program.objective(z, theta)
+    if getattr(program, "kind", "mpqp") == "mplp" or not np.any(H):
+        status, z = _solve_lp_highs(q, Ak, rk, ek)
+        if status is not Status.OPTIMAL:
+            return status, None, None
+        return status, z, program.objective(z, theta)
     status, z = _solve_mpqp_daqp(H, q, Ak, rk, ek)
     if status is Status.ERROR:
         status, z = _solve_mpqp_cvxpy(H, q, Ak, rk, ek)
     if status is not Status.OPTIMAL:
         return status, None, None
     return status, z, program.objective(z, theta)
+
+
+def _solve_lp_highs(q, A, rhs, eq):
+    """(status, z) of ``min q'z s.t. A z ≤ rhs (= on eq rows)`` with scipy's HiGHS."""
+    from scipy.optimize import linprog
+
+    n = q.shape[0]
+    kw = {}
+    if np.any(~eq):
+        kw.update(A_ub=A[~eq], b_ub=rhs[~eq])
+    if np.any(eq):
+        kw.update(A_eq=A[eq], b_eq=rhs[eq])
+    res = linprog(q, bounds=[(None, None)] * n, method="highs", **kw)
+    if res.status == 0:
+        return Status.OPTIMAL, np.asarray(res.x, dtype=float)
+    if res.status == 2:
+        return Status.INFEASIBLE, None
+    if res.status == 3:
+        return Status.UNBOUNDED, None
+    return Status.ERROR, None
 
 
 def _solve_mpqp_daqp(H, q, A, rhs, eq):
