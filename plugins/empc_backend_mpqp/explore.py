@@ -169,10 +169,30 @@ class Explorer:
                 seen.add(mask)
                 queue.append((tup, mask))
 
-        def push_subsets(tup, mask):
+        def push_subsets(tup, mask, only=None):
             for pos, i in enumerate(tup):
-                if i not in eqset:
+                if i not in eqset and (only is None or i in only):
                     push(tup[:pos] + tup[pos + 1:], mask ^ bits[i])
+
+        def dependent_rows(tup):
+            """Rows of a LICQ-violating set that take part in a linear dependence.
+
+            Removing any other row leaves the set dependent, so only these
+            removals can lead to a LICQ set (each removal lowers the nullity by
+            one). Without this, degenerate vertices (many rows active at once,
+            e.g. slack rows of 1/∞-norm costs) make the subset lattice explode.
+            """
+            rows = sp.A[list(tup)]
+            if rows.shape[1] == 0:
+                return set(tup)
+            u, sv, _ = np.linalg.svd(rows, full_matrices=True)
+            tol = max(rows.shape) * np.finfo(float).eps * (sv[0] if sv.size else 0.0) * 1e3
+            rank = int(np.sum(sv > max(tol, 1e-10)))
+            null = u[:, rank:]
+            if null.shape[1] == 0:  # numerically independent (pivot test was stricter): all removals
+                return set(tup)
+            support = np.linalg.norm(null, axis=1) > 1e-9
+            return {i for i, keep in zip(tup, support) if keep}
 
         def push_supersets(tup, mask):
             for j in allrows:
@@ -195,7 +215,7 @@ class Explorer:
             status, _ = self.classify(tup)
             if status == LICQ_FAIL:
                 stats["licq_failures"] += 1
-                push_subsets(tup, mask)
+                push_subsets(tup, mask, dependent_rows(tup))
             elif status == NONUNIQUE:
                 stats["nonunique"] += 1
                 if len(tup) < n:

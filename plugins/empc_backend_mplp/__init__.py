@@ -1,0 +1,260 @@
+"""mpLP backend: the least-norm optimiser through a regularised mpQP.
+
+``backend.solve(program, options)`` returns every full-dimensional critical
+region of an :class:`empc_cli.program.MPLP` (ALGORITHMS.md (b)1):
+
+1. **Boundedness.** The recession cone {d : A_in d ≤ 0, A_eq d = 0} does not
+   depend on θ.  If it is {0} every feasible LP is bounded.  Otherwise a
+   direction with F'd = 0 and c'd < 0 makes the LP unbounded wherever it is
+   feasible → :class:`BackendError`.  The LP is also solved at the seed points
+   and at every region's interior point; "unbounded" there is an error too.
+2. **Regularise.** The :class:`~empc_cli.program.MPQP` with H = εI and the
+   same F, c, A, b, S, eq, Θ, Y, d, r, names and u0 map; ε from
+   :func:`.regularise.starting_epsilon` (ε₀ = 1e-6 · max_Θ‖Fθ+c‖∞ / s_z,
+   s_z = largest |z_i| of the LP optima at the seed points).
+3. **Solve** it with the ``mpqp`` backend, looked up through the registry
+   (plugins never import each other).  Its regions cover Θ_feas exactly (the
+   constraints are the MPLP's) and do not overlap (H ≻ 0).
+4. **Verify LP optimality** in every region at its interior point: the
+   regularised law z(θ) = Kθ + k must be feasible and q(θ)'z(θ) must equal the
+   LP optimum from HiGHS to ``verify_tol`` (1e-9) relative.  With F = 0 the
+   law's LP cost is affine and J* convex, so their non-negative concave
+   difference vanishes on the whole region once it vanishes at an interior
+   point: one LP per region is a proof (up to tolerances).  With F ≠ 0 the
+   point and 2p points at half the Chebyshev radius along the axes are
+   checked.  On failure ε is halved and the mpQP solved again
+   (``max_retries``, default 8), then :class:`BackendError`.
+
+The regions are the mpQP backend's, unchanged except for ``extra``: their
+``active`` index the MPLP's rows, K and k are the least-norm LP optimiser;
+``extra["regularised_multipliers"]`` holds the multipliers of the regularised
+QP (they satisfy LP stationarity only up to εz), ``extra["epsilon"]`` the ε
+used.  The partition's cost is the MPLP's own ``law_cost`` (true LP cost).
+
+Limitations: (i) primal degeneracy (more active rows than n_z on a
+full-dimensional set of θ, e.g. the slack rows of ∞-norm MPC once the state
+reaches 0) makes the mpQP explorer enumerate every optimal LICQ subset of the
+degenerate rows — exponential: the ∞-norm double integrator takes 1.9 s at
+N = 2, ~110 s at N = 3 (10⁶ candidates), and N = 5 is out of reach; and the
+returned regions may then overlap with *identical* laws (harmless for
+evaluation, not a partition).  (ii) With F ≠ 0 and an unbounded feasible set,
+unboundedness is detected only at the seed and check points.
+
+Backend-specific options (``SolveOptions.extra``): ``epsilon`` (absolute
+starting ε, overrides the rule), ``eps_rel`` (1e-6), ``max_retries`` (8),
+``verify_tol`` (1e-9); all other keys (``method``, ``redundancy``, ``seeds``,
+``shrink``) are passed to the mpQP backend.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from empc_cli.errors import BackendError
+from empc_cli.plugin_api import BackendResult, Capabilities, SolveOptions
+
+from .lp import INFEASIBLE, OPTIMAL, UNBOUNDED, LPOracle, feasible_parameter, recession_test
+from .polish import exact_rows, polished_law, snap_rows
+from .regularise import DEFAULT_EPS_REL, regularised_program, starting_epsilon
+
+__version__ = "0.1.0"
+
+_OWN_OPTIONS = ("epsilon", "eps_rel", "max_retries", "verify_tol")
+#: Feasibility slack (relative to max(1, |w_i|)) the law must meet at a check point.
+FEAS_TOL = 1e-7
+
+
+def _inner_backend():
+    from empc_cli.registry import default_registry
+
+    return default_registry().get("backend", "mpqp")
+
+
+def _check_points(program, reg):
+    """The interior point, plus 2p axis points at half the radius when F ≠ 0."""
+    pts = [np.asarray(reg.point, float)]
+    if np.any(np.asarray(program.F) != 0):
+        for j in range(program.n_theta):
+            if program.theta_ub[j] > program.theta_lb[j]:
+                for s in (0.5, -0.5):
+                    t = pts[0].copy()
+                    t[j] += s * reg.radius
+                    pts.append(t)
+    return pts
+
+
+def _unbounded_error(theta):
+    return BackendError(
+        f"mplp backend: the LP is unbounded at θ = {np.array2string(np.asarray(theta), precision=6)}; "
+        "bound the decision variables (or the cost) so that every θ in Θ has a finite optimum"
+    )
+
+
+def verify_regions(program, regions, oracle, tol):
+    """Check LP optimality of every region's law; returns (failures, max relative gap).
+
+    ``failures`` lists (region index, θ, reason).  Raises :class:`BackendError`
+    when the LP is unbounded at a check point.
+    """
+    P = program
+    failures, worst = [], 0.0
+    for i, reg in enumerate(regions):
+        for th in _check_points(P, reg):
+            status, J, _ = oracle.solve(th)
+            if status == UNBOUNDED:
+                raise _unbounded_error(th)
+            if status != OPTIMAL:
+                failures.append((i, th, "LP infeasible" if status == INFEASIBLE else "LP solve failed"))
+                continue
+            z = reg.K @ th + reg.k
+            w = P.b + P.S @ th
+            viol = P.A @ z - w
+            bad = np.where(P.eq, np.abs(viol), viol) > FEAS_TOL * np.maximum(1.0, np.abs(w))
+            Jlaw = P.objective(z, th)
+            q = P.F @ th + P.c
+            scale = max(1.0, abs(J), abs(Jlaw), float(np.abs(q * z).sum()))
+            gap = abs(Jlaw - J) / scale
+            worst = max(worst, gap)
+            if bad.any():
+                failures.append((i, th, f"law infeasible (rows {np.flatnonzero(bad)[:5].tolist()})"))
+            elif gap > tol:
+                failures.append((i, th, f"LP cost gap {gap:.3g} relative"))
+    return failures, worst
+
+
+def _polish(program, regions, cost_scale, eps):
+    """Regions with laws (and matching rows) recomputed without 1/ε rounding where it applies."""
+    out, count = [], 0
+    for reg in regions:
+        law = polished_law(program, reg.active, cost_scale)
+        if law is None:
+            out.append(replace(reg, extra={**reg.extra, "polished": False}))
+            continue
+        count += 1
+        K, k = law
+        Gc, gc = exact_rows(program, reg.active, K, k, eps, cost_scale)
+        H, h, _ = snap_rows(np.asarray(reg.H), np.asarray(reg.h), Gc, gc)
+        # The snapped rows move by rounding only (≪ the radius): the centre stays inside.
+        out.append(replace(reg, H=H, h=h, K=K, k=k, extra={**reg.extra, "polished": True}))
+    return out, count
+
+
+class MPLPBackend:
+    """The ``mplp`` backend object registered under ``empc.backends``."""
+
+    name = "mplp"
+    version = __version__
+    capabilities = Capabilities(
+        programs=frozenset({"mplp"}),
+        requires=("highspy", "daqp"),
+        notes=(
+            "Least-norm optimiser of the mpLP (continuous PWA law, Spjøtvold-Tøndel-Johansen 2005) through the "
+            "exactly regularised mpQP H = εI solved by the 'mpqp' backend; LP optimality verified in every "
+            "region with HiGHS, ε halved on failure. Optimiser not unique in general: verify alternatives."
+        ),
+    )
+
+    def solve(self, program, options: SolveOptions | None = None, progress=None) -> BackendResult:
+        """Return every full-dimensional critical region of the MPLP ``program``.
+
+        Raises
+        ------
+        BackendError
+            Wrong program kind, LP unbounded somewhere in Θ, bad options, or
+            LP optimality not reached after ``max_retries`` halvings of ε.
+        """
+        options = options or SolveOptions()
+        if getattr(program, "kind", None) != "mplp":
+            raise BackendError(f"mplp backend: cannot solve a program of kind {getattr(program, 'kind', '?')!r}")
+        t0 = time.perf_counter()
+        extra = dict(options.extra or {})
+        try:
+            eps_rel = float(extra.get("eps_rel", DEFAULT_EPS_REL))
+            max_retries = int(extra.get("max_retries", 8))
+            tol = float(extra.get("verify_tol", 1e-9))
+            eps_user = extra.get("epsilon")
+            eps_user = None if eps_user is None else float(eps_user)
+        except (TypeError, ValueError) as exc:
+            raise BackendError(f"mplp backend: bad option value: {exc}") from exc
+        if eps_rel <= 0 or tol <= 0 or max_retries < 0 or (eps_user is not None and eps_user <= 0):
+            raise BackendError("mplp backend: epsilon, eps_rel and verify_tol must be > 0, max_retries ≥ 0")
+        inner_opts = SolveOptions(tolerances=options.tolerances, jobs=options.jobs, max_regions=options.max_regions,
+                                  extra={k: v for k, v in extra.items() if k not in _OWN_OPTIONS})
+
+        cone_zero, descent = recession_test(program)
+        if not cone_zero and descent < -1e-9 * max(1.0, float(np.abs(program.c).max(initial=0.0))):
+            # Unbounded wherever feasible: an error unless no θ is feasible at all.
+            theta = feasible_parameter(program)
+            if theta is None:
+                stats = dict(backend=self.name, version=self.version, candidates=0, lps=0, regions=0,
+                             optimizer="least-norm",
+            unique_optimizer=False, continuous=True, seconds=time.perf_counter() - t0)
+                if progress is not None:
+                    progress(0, 0)
+                return BackendResult(regions=[], stats=stats)
+            raise _unbounded_error(theta)
+        oracle = LPOracle(program)
+        eps0, info = starting_epsilon(program, oracle, eps_rel)
+        if info["unbounded_seeds"]:
+            raise _unbounded_error(info["unbounded_seeds"][0])
+        eps = eps_user if eps_user is not None else eps0
+        inner = _inner_backend()
+
+        history = []
+        for attempt in range(max_retries + 1):
+            qp = regularised_program(program, eps)
+            res = inner.solve(qp, inner_opts, progress)
+            res.regions, n_polished = _polish(program, res.regions, info["cost_scale"], eps)
+            failures, worst = verify_regions(program, res.regions, oracle, tol)
+            history.append(dict(epsilon=eps, regions=len(res.regions), polished=n_polished, failures=len(failures),
+                                max_gap=worst))
+            if not failures:
+                break
+            if attempt == max_retries:
+                i, th, why = failures[0]
+                raise BackendError(
+                    f"mplp backend: the regularised solution is not LP-optimal in {len(failures)} check point(s) "
+                    f"after {max_retries} halvings of ε (last ε = {eps:.3g}); e.g. region {i} at "
+                    f"θ = {np.array2string(th, precision=6)}: {why}"
+                )
+            eps *= 0.5
+
+        regions = []
+        for reg in res.regions:
+            ex = dict(reg.extra)
+            ex["regularised_multipliers"] = ex.pop("multipliers", None)
+            ex["epsilon"] = eps
+            regions.append(replace(reg, extra=ex))
+        stats = dict(res.stats)
+        stats.update(
+            backend=self.name,
+            version=self.version,
+            inner_backend=str(getattr(inner, "name", "mpqp")),
+            inner_version=str(getattr(inner, "version", "?")),
+            inner_seconds=res.stats.get("seconds"),
+            epsilon=eps,
+            epsilon_start=history[0]["epsilon"],
+            epsilon_rule="user" if eps_user is not None else f"eps_rel*cost_scale/z_scale (eps_rel={eps_rel:g})",
+            cost_scale=info["cost_scale"],
+            z_scale=info["z_scale"],
+            retries=len(history) - 1,
+            attempts=history,
+            verify_lps=oracle.count,
+            verify_tol=tol,
+            max_lp_gap=history[-1]["max_gap"],
+            recession_cone_zero=bool(cone_zero),
+            optimizer="least-norm",
+            unique_optimizer=False,
+            continuous=True,
+            regions=len(regions),
+            seconds=time.perf_counter() - t0,
+        )
+        return BackendResult(regions=regions, stats=stats)
+
+
+backend = MPLPBackend()
+
+__all__ = ["backend", "MPLPBackend", "verify_regions"]
