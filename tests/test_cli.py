@@ -160,3 +160,18 @@ def test_every_malformed_file_exits_2_in_one_line(workdir, cli, bad):
         assert field in lines[0], (field, lines[0])
     assert "Traceback" not in res.output
     assert not (workdir / "out").exists()
+
+
+def test_flappy_pipeline(workdir, cli):
+    """Hybrid: enum backend, obj tiebreak, verified against the pyomo MILP solver."""
+    res = cli("solve", "problems/flappy.yaml", "--json")
+    assert res.exit_code == 0, res.output
+    (row,) = json.loads(res.stdout)
+    assert row["backend"] == "enum" and row["regions"] > 0
+    assert cli("export", "problems/flappy.yaml", "--tiebreak", "obj", "-q").exit_code == 0
+    res = cli("verify", "problems/flappy.yaml", "--samples", "150", "--json")
+    assert res.exit_code == 0, res.output
+    (rep,) = json.loads(res.stdout)
+    assert rep["ok"] and rep["solver"] == "pyomo" and rep["feasible"] == 150
+    info = json.loads(cli("info", "problems/flappy.yaml", "--json").stdout)
+    assert info["continuous"] is False
