@@ -60,6 +60,8 @@ def solve(
     backend: str = typer.Option(None, "--backend", "-b",
                                 help="Backend plugin (see `empc plugins`); default: the one for the problem's program kind.",
                                 show_default=False),
+    remove_overlaps: bool = typer.Option(False, "--remove-overlaps",
+                                         help="Linear costs: cut overlapping regions exactly into a true partition (first-region valid)."),
     jobs: int = typer.Option(1, "--jobs", "-j", min=1, max=256, help="Local worker processes (hybrid: sequences in parallel)."),
     out: Path = OutOpt,
     debug: bool = DebugOpt,
@@ -77,6 +79,13 @@ def solve(
         for problem in loaded:
             t0 = time.perf_counter()
             partition = solve_with_progress(problem, backend, quiet or json_out, options)
+            if remove_overlaps:
+                from ..overlaps import remove_overlaps as _remove
+
+                before = partition.n_regions
+                partition = _remove(partition)
+                if not (quiet or json_out):
+                    console.print(f"  {problem.name}: overlaps removed, {before} → {partition.n_regions} regions")
             path = partition.save(partition_path(out, problem.name))
             row = summary(partition, path)
             row["wall_s"] = round(time.perf_counter() - t0, 4)

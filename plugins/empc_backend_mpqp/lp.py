@@ -12,45 +12,18 @@
 
 from __future__ import annotations
 
-import os
-import sys
-from contextlib import contextmanager
-
 import daqp
 import highspy
 import numpy as np
+
+from empc_cli.highs import new_highs  # silent HiGHS construction, shared with the core
 
 INF = highspy.kHighsInf
 
 EMPTY, LOWDIM, FULL = 0, 1, 2
 
 
-@contextmanager
-def _silenced_stdout():
-    """Send file descriptor 1 to /dev/null: HiGHS prints its banner from C++ when
-    constructed, before ``output_flag`` can be set, which would corrupt ``--json`` output."""
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError):  # no real stdout (embedded interpreter): nothing to protect
-        yield
-        return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
 
-
-def new_highs() -> "highspy.Highs":
-    """A silent HiGHS instance."""
-    with _silenced_stdout():
-        h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    return h
 
 
 class LinearPrograms:

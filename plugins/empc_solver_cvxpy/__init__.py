@@ -373,31 +373,17 @@ _highs_quiet = False
 
 
 def _quiet_highs() -> None:
-    """highspy prints a banner to stdout (fd 1) when its first ``Highs()`` is built,
-    before any option can be set; build that first one with fd 1 on /dev/null."""
+    """highspy prints a banner to stdout when its first ``Highs()`` is built; build that one silently."""
     global _highs_quiet
     if _highs_quiet:
         return
     _highs_quiet = True
     try:
-        import highspy
+        from empc_cli.highs import new_highs
+
+        new_highs()
     except ImportError:  # cvxpy's HIGHS interface will report it
         return
-    import os
-    import sys
-
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError):
-        return
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 def _run(form: _Formulation, problem, which: str, solver: str, fixed: bool = False):
