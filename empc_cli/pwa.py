@@ -41,6 +41,7 @@ from .arrays import freeze
 from .errors import ProblemFileError
 from .problem import Mode, PWAModel
 from .schema import _as_list, _check_keys, _describe, _is_seq, _mapping, _matrix, _name, _vector
+from .sections import _polytope_rows
 
 MAX_MODES = 64
 MAX_COMBINATIONS = 256
@@ -145,17 +146,7 @@ def _domain(ctx, raw, path, nx, nu):
 def _domain_polytope(ctx, raw, path, nx, nu):
     m = _mapping(ctx, raw, path)
     _check_keys(ctx, m, path, _DOMAIN_POLY_KEYS, ("rhs",))
-    if m.get("states") is None and m.get("inputs") is None:
-        raise ctx.err(path, "give states, inputs or both (the rows Ex x + Eu u ≤ rhs)")
-    Ex = Eu = None
-    if m.get("states") is not None:
-        Ex = _matrix(ctx, m["states"], path + ("states",), None, nx)
-    if m.get("inputs") is not None:
-        Eu = _matrix(ctx, m["inputs"], path + ("inputs",), None if Ex is None else Ex.shape[0], nu)
-    rows = Ex.shape[0] if Ex is not None else Eu.shape[0]
-    Ex = np.zeros((rows, nx)) if Ex is None else Ex
-    Eu = np.zeros((rows, nu)) if Eu is None else Eu
-    e = _vector(ctx, m["rhs"], path + ("rhs",), rows, broadcast=rows == 1)
+    Ex, Eu, e = _polytope_rows(ctx, m, path, nx, nu, "Ex x + Eu u ≤ rhs")
     return np.hstack([Ex, Eu]), e
 
 

@@ -207,11 +207,10 @@ def _constraints(ctx, m, model) -> Constraints:
     return Constraints(polytopes=tuple(polys), **out)
 
 
-def _polytope(ctx, raw, path, nx, nu) -> Polytope:
-    m = _mapping(ctx, raw, path)
-    _check_keys(ctx, m, path, _POLY_KEYS, ("rhs",))
+def _polytope_rows(ctx, m, path, nx, nu, what="Ex x_k + Eu u_k ≤ rhs"):
+    """(Ex, Eu, e) of a ``{states: Ex, inputs: Eu, rhs: e}`` mapping; a missing block is zero."""
     if m.get("states") is None and m.get("inputs") is None:
-        raise ctx.err(path, "give states, inputs or both (the rows Ex x_k + Eu u_k ≤ rhs)")
+        raise ctx.err(path, f"give states, inputs or both (the rows {what})")
     Ex = Eu = None
     if m.get("states") is not None:
         Ex = _matrix(ctx, m["states"], path + ("states",), None, nx)
@@ -221,6 +220,13 @@ def _polytope(ctx, raw, path, nx, nu) -> Polytope:
     Ex = np.zeros((rows, nx)) if Ex is None else Ex
     Eu = np.zeros((rows, nu)) if Eu is None else Eu
     e = _vector(ctx, m["rhs"], path + ("rhs",), rows, broadcast=rows == 1)
+    return Ex, Eu, e
+
+
+def _polytope(ctx, raw, path, nx, nu) -> Polytope:
+    m = _mapping(ctx, raw, path)
+    _check_keys(ctx, m, path, _POLY_KEYS, ("rhs",))
+    Ex, Eu, e = _polytope_rows(ctx, m, path, nx, nu)
     N = ctx.N
     hi, label = (N, "N") if not np.any(Eu) else (N - 1, "N-1")
     steps = _steps(ctx, m, path, StepRange(0, N - 1), hi, label)
