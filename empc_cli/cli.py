@@ -13,6 +13,7 @@ import typer
 from .commands import export as _export
 from .commands import info as _info
 from .commands import plugins as _plugins
+from .commands import simulate as _simulate
 from .commands import solve as _solve
 from .commands import verify as _verify
 
@@ -30,6 +31,7 @@ app.command("export")(_export.export)
 app.command("verify")(_verify.verify)
 app.command("plugins")(_plugins.plugins)
 app.command("info")(_info.info)
+app.command("simulate")(_simulate.simulate)
 
 
 @app.callback()

@@ -10,7 +10,7 @@ from conftest import snapshot
 
 
 def test_help_everywhere(cli):
-    for cmd in ([], ["solve"], ["export"], ["verify"], ["plugins"], ["info"]):
+    for cmd in ([], ["solve"], ["export"], ["verify"], ["plugins"], ["info"], ["simulate"]):
         res = cli(*cmd, "--help")
         assert res.exit_code == 0, res.output
         assert "Usage" in res.output

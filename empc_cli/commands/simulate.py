@@ -1,0 +1,112 @@
+"""``empc simulate``: play a closed-loop scenario (e.g. Flappy Bird) with the exported law."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from .common import DebugOpt, JsonOpt, OutOpt, QuietOpt, console, emit_json, fail, guarded, stdout
+
+
+def exported_law(problem, out_dir):
+    """The current exported evaluator function of ``problem`` (PartitionFileError if missing or stale)."""
+    from ..api import load_module
+    from ..errors import PartitionFileError
+
+    path = Path(out_dir) / f"{problem.name}.py"
+    if not path.exists():
+        raise PartitionFileError(f"{path}: no exported evaluator; run `empc solve {problem.source}` "
+                                 f"and `empc export {problem.source}`")
+    module = load_module(path)
+    if getattr(module, "SOURCE_SHA256", None) != problem.source_sha256:
+        raise PartitionFileError(f"{path}: stale export (SOURCE_SHA256 differs from {problem.source}); "
+                                 f"run `empc solve {problem.source}` and `empc export {problem.source}`")
+    law = getattr(module, problem.name, None)
+    if not callable(law):
+        raise PartitionFileError(f"{path}: defines no function {problem.name}()")
+    return law
+
+
+def simulate(
+    problem_file: Path = typer.Argument(..., metavar="PROBLEM", help="Problem YAML file.", show_default=False),
+    games: int = typer.Option(10, "--games", "-n", min=1, max=1_000_000, help="Number of games (episodes)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the first game; game i uses seed + i."),
+    max_pipes: Optional[int] = typer.Option(None, "--max-pipes", min=1,
+                                            help="Stop a game when its score reaches this.", show_default=False),
+    max_frames: Optional[int] = typer.Option(None, "--max-frames", min=1,
+                                             help="Safety cap on frames per game (scenario default if unset).",
+                                             show_default=False),
+    render: Optional[Path] = typer.Option(None, "--render",
+                                          help="Write frames of the first game: an animated .gif or a .png strip.",
+                                          show_default=False),
+    window: bool = typer.Option(False, "--window", help="Play in a real window at 30 fps (needs pygame)."),
+    scenario: Optional[str] = typer.Option(None, "--scenario",
+                                           help="Scenario plugin (see `empc plugins`); default: the problem's name.",
+                                           show_default=False),
+    out: Path = OutOpt,
+    debug: bool = DebugOpt,
+    quiet: bool = QuietOpt,
+    json_out: bool = JsonOpt,
+) -> None:
+    """Play the scenario with the exported evaluator out/<name>.py; print each score, the average and the best.
+
+    Exit 2 when out/<name>.py is missing or stale (its SOURCE_SHA256 differs from the problem's).
+    """
+    from ..loader import load_problem
+    from ..registry import default_registry
+
+    with guarded(debug):
+        if render is not None and render.suffix.lower() not in (".gif", ".png"):
+            fail(f"--render: the file must end in .gif or .png, got {render.name!r}")
+        problem = load_problem(problem_file)
+        registry = default_registry()
+        name = scenario or problem.name
+        if name not in registry.names("scenario"):
+            known = ", ".join(registry.names("scenario")) or "none installed"
+            fail(f"no scenario plugin named {name!r} (installed: {known}); choose one with --scenario")
+        plugin = registry.get("scenario", name)
+        registry.check_requirements("scenario", name)
+        if plugin.capabilities.problems and problem.kind not in plugin.capabilities.problems:
+            fail(f"scenario {name!r} cannot play {problem.kind} problems "
+                 f"(accepts: {', '.join(sorted(plugin.capabilities.problems))})")
+        law = exported_law(problem, out)
+        options = {"games": games, "seed": seed, "max_pipes": max_pipes, "max_frames": max_frames,
+                   "render": str(render) if render is not None else None, "window": window, "progress": None}
+        if quiet or json_out:
+            result = plugin.run(problem, law, options)
+        else:
+            with Progress(TextColumn(f"[bold]{name}[/]"), BarColumn(), MofNCompleteColumn(),
+                          TextColumn("game score {task.fields[score]:>6}"), TimeElapsedColumn(),
+                          console=console, transient=True) as bar:
+                task = bar.add_task("games", total=games, score=0)
+
+                def progress(done: int, total: int, score: int) -> None:
+                    bar.update(task, completed=done, total=total, score=score)
+
+                options["progress"] = progress
+                result = plugin.run(problem, law, options)
+        if json_out:
+            emit_json(result)
+        elif not quiet:
+            _render(name, result)
+
+
+def _render(name: str, result: dict) -> None:
+    table = Table(title=f"empc simulate — {name}")
+    table.add_column("game", justify="right")
+    table.add_column("seed", justify="right")
+    table.add_column("score", justify="right", style="bold")
+    table.add_column("frames", justify="right")
+    table.add_column("ended")
+    for i, g in enumerate(result.get("games", [])):
+        table.add_row(str(i + 1), str(g.get("seed", "")), str(g.get("score", "")), str(g.get("frames", "")),
+                      str(g.get("ended", "")))
+    stdout.print(table)
+    stdout.print(f"average {result['average']:.1f}   best {result['best']}   frames {result['frames']}   "
+                 f"NaN frames {result['nan_frames']}   law median {result['eval_us_median']:.1f} µs/frame")
+    if result.get("render"):
+        stdout.print(f"wrote {result['render']}")

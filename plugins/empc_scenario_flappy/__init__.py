@@ -1,0 +1,194 @@
+"""Scenario plugin ``flappy``: the explicit MPC law plays Flappy Bird (paper §V.A).
+
+Registered under the ``empc.scenarios`` entry-point group; ``empc simulate
+problems/flappy.yaml`` picks it because its name equals the problem's name.
+
+The controller, once per frame (before the frame is played):
+
+* θ = (p, v, p_ref) with ``v`` the bird's current velocity and ``p_ref`` the
+  gap centre ``gap_y + 50`` of the **target pipe**: the first pipe pair whose
+  right edge ``x + 52`` is still right of the bird's left edge ``x = 57``
+  (:meth:`game.Game.target_pipe`). ``p`` depends on ``aim``:
+  ``"centre"`` (default) ``p = y + 12``, the bird's centre, so the law steers
+  the bird's centre to the gap centre; ``"top"`` ``p = y``, the top edge, as
+  the paper's player did. The model is invariant under a common shift of p
+  and p_ref, so shifting p is the same as aiming with an offset, and it keeps
+  p_ref inside the partition's box.
+* θ is clipped into the parameter box (``problem.parameters``) first.
+* ``u = law(θ)``; flap iff ``u[0] > 0.5``; a NaN answer (no region) is no flap
+  and is counted in ``nan_frames``.
+
+Options of :meth:`FlappyScenario.run` (a mapping; all optional):
+``games`` (10), ``seed`` (0; game i uses ``random.Random(seed + i)``),
+``max_pipes`` (None: stop a game when its score reaches it), ``max_frames``
+(safety cap per game, default :data:`MAX_FRAMES`), ``aim`` ("centre"/"top"),
+``render`` (path ``.gif``/``.png`` or None: frames of the first game),
+``render_every`` (2), ``render_frames`` (300: most frames recorded),
+``window`` (False: play in a real pygame window at 30 fps), ``progress``
+(``progress(games_done, games_total, current_score)``, called every
+:data:`PROGRESS_EVERY` frames and after each game).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from empc_cli.plugin_api import Capabilities
+
+from .game import BIRD_H, Game
+
+__all__ = ["scenario", "FlappyScenario", "play_game", "Game"]
+
+MAX_FRAMES = 100_000      # per game: about 2,700 pipes, 55 minutes of play at 30 fps
+PROGRESS_EVERY = 2_000
+
+
+def _box(problem, options):
+    """(lb, ub) of θ: ``options['box']``, else the problem's parameter box, else unbounded."""
+    if options.get("box") is not None:
+        lb, ub = options["box"]
+        return np.asarray(lb, float), np.asarray(ub, float)
+    if problem is not None and getattr(problem, "parameters", None):
+        return np.asarray(problem.theta_lb, float), np.asarray(problem.theta_ub, float)
+    return np.full(3, -np.inf), np.full(3, np.inf)
+
+
+def play_game(law: Callable, seed, *, lb, ub, max_pipes=None, max_frames=MAX_FRAMES, aim="centre",
+              on_frame=None, progress=None, timings=None) -> dict:
+    """Play one game with ``law``; returns score, frames, NaN frames and why it ended.
+
+    ``on_frame(game)`` is called before every frame (drawing); returning
+    False stops the game (a closed window). ``timings`` (a list) collects the
+    nanoseconds of every law call.
+    """
+    game = Game.new(seed)
+    shift = BIRD_H / 2 if aim == "centre" else 0.0
+    lb0, lb1, lb2 = (float(x) for x in lb)
+    ub0, ub1, ub2 = (float(x) for x in ub)
+    theta = np.empty(3)
+    nan_frames = 0
+    flaps = 0
+    clock = time.perf_counter_ns
+    ended = "max_frames"
+    while game.frame < max_frames:
+        if max_pipes is not None and game.score >= max_pipes:
+            ended = "max_pipes"
+            break
+        if on_frame is not None and on_frame(game) is False:
+            ended = "stopped"
+            break
+        theta[0] = min(max(game.y + shift, lb0), ub0)
+        theta[1] = min(max(game.v, lb1), ub1)
+        theta[2] = min(max(game.target_pipe().gap_centre, lb2), ub2)
+        t0 = clock()
+        u = law(theta)
+        t1 = clock()
+        if timings is not None:
+            timings.append(t1 - t0)
+        u0 = float(u[0])
+        if math.isnan(u0):
+            nan_frames += 1
+            flap = False
+        else:
+            flap = u0 > 0.5
+        res = game.step(flap)
+        flaps += res.flapped
+        if res.crashed:
+            ended = "ground" if res.ground else "pipe"
+            break
+        if progress is not None and game.frame % PROGRESS_EVERY == 0:
+            progress(game.score)
+    if on_frame is not None and ended in ("ground", "pipe"):
+        on_frame(game)
+    return {"seed": seed, "score": game.score, "frames": game.frame, "nan_frames": nan_frames,
+            "flaps": flaps, "ended": ended}
+
+
+class FlappyScenario:
+    """The ``flappy`` scenario: headless play needs numpy only; pygame for render/window."""
+
+    name = "flappy"
+    version = "0.1.0"
+    capabilities = Capabilities(
+        problems=frozenset({"hybrid-linear"}),
+        requires=("numpy",),
+        notes="Flappy Bird (sourabhv/FlappyBirdClone 2014-17 physics) played by the law at "
+              "θ = (p, v, p_ref); --render/--window need pygame: pip install 'empc[game]'",
+    )
+
+    def run(self, problem, law: Callable[[np.ndarray], np.ndarray], options: Mapping[str, Any]) -> dict:
+        """Play ``options['games']`` games; return scores, average, best, frames, NaN frames, timing."""
+        options = dict(options or {})
+        games = int(options.get("games", 10))
+        seed = int(options.get("seed", 0))
+        max_pipes = options.get("max_pipes")
+        max_frames = int(options.get("max_frames") or MAX_FRAMES)
+        aim = options.get("aim", "centre")
+        if aim not in ("centre", "top"):
+            raise ValueError(f"aim: must be 'centre' or 'top', got {aim!r}")
+        render_path = options.get("render")
+        window = bool(options.get("window", False))
+        progress = options.get("progress")
+        lb, ub = _box(problem, options)
+
+        recorder = viewer = None
+        if render_path is not None:
+            from .render import Recorder
+
+            recorder = Recorder(render_path, every=int(options.get("render_every", 2)),
+                                limit=int(options.get("render_frames", 300)))
+        if window:
+            from .render import Window
+
+            viewer = Window()
+        timings: list = []
+        results = []
+        try:
+            for i in range(games):
+                hooks = [h for h in (recorder if i == 0 else None, viewer) if h is not None]
+
+                def on_frame(game, hooks=hooks, i=i):
+                    ok = True
+                    for h in hooks:
+                        ok = (h.frame(game, i) is not False) and ok
+                    return ok
+
+                def tick(score, done=i):
+                    if progress is not None:
+                        progress(done, games, score)
+
+                results.append(play_game(law, seed + i, lb=lb, ub=ub, max_pipes=max_pipes, max_frames=max_frames,
+                                         aim=aim, on_frame=on_frame if hooks else None, progress=tick,
+                                         timings=timings))
+                if progress is not None:
+                    progress(i + 1, games, results[-1]["score"])
+                if results[-1]["ended"] == "stopped":
+                    break
+        finally:
+            if viewer is not None:
+                viewer.close()
+        rendered = recorder.save() if recorder is not None else None
+        scores = [r["score"] for r in results]
+        return {
+            "scenario": self.name,
+            "scores": scores,
+            "average": float(np.mean(scores)) if scores else 0.0,
+            "best": max(scores) if scores else 0,
+            "frames": int(sum(r["frames"] for r in results)),
+            "nan_frames": int(sum(r["nan_frames"] for r in results)),
+            "eval_us_median": float(np.median(timings)) / 1e3 if timings else float("nan"),
+            "eval_us_p99": float(np.percentile(timings, 99)) / 1e3 if timings else float("nan"),
+            "games": results,
+            "seed": seed,
+            "max_pipes": max_pipes,
+            "max_frames": max_frames,
+            "aim": aim,
+            "render": str(rendered) if rendered is not None else None,
+        }
+
+
+scenario = FlappyScenario()
