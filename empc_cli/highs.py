@@ -43,6 +43,30 @@ def new_highs():
     return h
 
 
+def load_dense(h, cost, lo, up, A, rlo, rup, maximize: bool = False) -> None:
+    """Pass ``opt cost'x s.t. rlo ≤ A x ≤ rup, lo ≤ x ≤ up`` (A dense, stored row-wise) to HiGHS ``h``."""
+    import highspy
+
+    A = np.ascontiguousarray(A, float)
+    lp = highspy.HighsLp()
+    nrow, ncol = A.shape
+    lp.num_col_, lp.num_row_ = ncol, nrow
+    lp.col_cost_ = np.asarray(cost, float)
+    lp.col_lower_ = np.asarray(lo, float)
+    lp.col_upper_ = np.asarray(up, float)
+    lp.row_lower_ = np.asarray(rlo, float)
+    lp.row_upper_ = np.asarray(rup, float)
+    lp.sense_ = highspy.ObjSense.kMaximize if maximize else highspy.ObjSense.kMinimize
+    mat = lp.a_matrix_
+    mat.format_ = highspy.MatrixFormat.kRowwise
+    mat.num_col_, mat.num_row_ = ncol, nrow
+    mat.start_ = np.arange(0, nrow * ncol + 1, ncol, dtype=np.int32)
+    mat.index_ = np.tile(np.arange(ncol, dtype=np.int32), nrow)
+    mat.value_ = A.ravel()
+    h.clearSolver()
+    h.passModel(lp)
+
+
 class DenseLP:
     """``min c'x s.t. A x ≤ b, lo ≤ x ≤ hi`` on one reusable HiGHS instance (dense A)."""
 
@@ -58,21 +82,9 @@ class DenseLP:
         hs = self._hs
         A = np.ascontiguousarray(A, float)
         nrow, ncol = A.shape
-        lp = hs.HighsLp()
-        lp.num_col_, lp.num_row_ = ncol, nrow
-        lp.col_cost_ = np.asarray(c, float)
-        lp.col_lower_ = np.full(ncol, -hs.kHighsInf) if lo is None else np.asarray(lo, float)
-        lp.col_upper_ = np.full(ncol, hs.kHighsInf) if hi is None else np.asarray(hi, float)
-        lp.row_lower_ = np.full(nrow, -hs.kHighsInf)
-        lp.row_upper_ = np.asarray(b, float)
-        mat = lp.a_matrix_
-        mat.format_ = hs.MatrixFormat.kRowwise
-        mat.num_col_, mat.num_row_ = ncol, nrow
-        mat.start_ = np.arange(0, nrow * ncol + 1, ncol, dtype=np.int32)
-        mat.index_ = np.tile(np.arange(ncol, dtype=np.int32), nrow)
-        mat.value_ = A.ravel()
-        self.h.clearSolver()
-        self.h.passModel(lp)
+        inf = hs.kHighsInf
+        load_dense(self.h, c, np.full(ncol, -inf) if lo is None else lo, np.full(ncol, inf) if hi is None else hi,
+                   A, np.full(nrow, -inf), b)
         self.count += 1
         self.h.run()
         status = self.h.getModelStatus()

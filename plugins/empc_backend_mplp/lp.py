@@ -15,7 +15,7 @@ from __future__ import annotations
 import highspy
 import numpy as np
 
-from empc_cli.highs import new_highs  # silent HiGHS construction, shared with the core
+from empc_cli.highs import load_dense, new_highs  # silent HiGHS construction, shared with the core
 
 INF = highspy.kHighsInf
 
@@ -27,23 +27,7 @@ LP_TOL = 1e-10
 
 def _load(h, cost, lo, up, A, rlo, rup):
     """Load ``min cost'x  s.t. rlo ≤ A x ≤ rup, lo ≤ x ≤ up`` (A dense, row-wise)."""
-    lp = highspy.HighsLp()
-    nrow, ncol = A.shape
-    lp.num_col_, lp.num_row_ = ncol, nrow
-    lp.col_cost_ = np.asarray(cost, float)
-    lp.col_lower_ = np.asarray(lo, float)
-    lp.col_upper_ = np.asarray(up, float)
-    lp.row_lower_ = np.asarray(rlo, float)
-    lp.row_upper_ = np.asarray(rup, float)
-    lp.sense_ = highspy.ObjSense.kMinimize
-    mat = lp.a_matrix_
-    mat.format_ = highspy.MatrixFormat.kRowwise
-    mat.num_col_, mat.num_row_ = ncol, nrow
-    mat.start_ = np.arange(0, nrow * ncol + 1, ncol, dtype=np.int32)
-    mat.index_ = np.tile(np.arange(ncol, dtype=np.int32), nrow)
-    mat.value_ = np.ascontiguousarray(A, float).ravel()
-    h.clearSolver()
-    h.passModel(lp)
+    load_dense(h, cost, lo, up, A, rlo, rup)
 
 
 def _configure(h):

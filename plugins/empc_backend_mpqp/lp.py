@@ -16,7 +16,7 @@ import daqp
 import highspy
 import numpy as np
 
-from empc_cli.highs import new_highs  # silent HiGHS construction, shared with the core
+from empc_cli.highs import load_dense, new_highs  # silent HiGHS construction, shared with the core
 
 INF = highspy.kHighsInf
 
@@ -36,24 +36,7 @@ class LinearPrograms:
 
     def _pass(self, cost, lo, up, A, rlo, rup, maximize: bool):
         """Load the LP  opt cost'x  s.t. rlo ≤ A x ≤ rup, lo ≤ x ≤ up (A dense)."""
-        h = self.h
-        lp = highspy.HighsLp()
-        nrow, ncol = A.shape
-        lp.num_col_, lp.num_row_ = ncol, nrow
-        lp.col_cost_ = np.asarray(cost, float)
-        lp.col_lower_ = np.asarray(lo, float)
-        lp.col_upper_ = np.asarray(up, float)
-        lp.row_lower_ = np.asarray(rlo, float)
-        lp.row_upper_ = np.asarray(rup, float)
-        lp.sense_ = highspy.ObjSense.kMaximize if maximize else highspy.ObjSense.kMinimize
-        mat = lp.a_matrix_
-        mat.format_ = highspy.MatrixFormat.kRowwise
-        mat.num_col_, mat.num_row_ = ncol, nrow
-        mat.start_ = np.arange(0, nrow * ncol + 1, ncol, dtype=np.int32)
-        mat.index_ = np.tile(np.arange(ncol, dtype=np.int32), nrow)
-        mat.value_ = np.ascontiguousarray(A, float).ravel()
-        h.clearSolver()
-        h.passModel(lp)
+        load_dense(self.h, cost, lo, up, A, rlo, rup, maximize)
 
     def _run(self):
         self.count += 1
