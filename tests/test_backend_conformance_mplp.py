@@ -17,8 +17,8 @@ Problems in ``conformance_mplp``.  The reference is scipy's ``linprog``
 7. determinism.
 
 The ∞-norm double integrator runs with horizon ``EMPC_MPLP_DI_HORIZON``
-(default 2): with the regularised-mpQP backend the horizon-5 problem takes
-far longer than this suite's budget (see the backend's notes).
+(default 3, about 2 s; N = 4 takes about 25 s, N = 5 minutes — too long for
+this suite, run it by hand).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from empc_cli.errors import BackendError, DimensionError
 from empc_cli.plugin_api import SolveOptions
 from empc_cli.program import MPLP
 
-DI_HORIZON = int(os.environ.get("EMPC_MPLP_DI_HORIZON", "2"))
+DI_HORIZON = int(os.environ.get("EMPC_MPLP_DI_HORIZON", "3"))
 CASES = {c.name: c for c in cm.all_cases(DI_HORIZON)}
 HOLE_TOL = 1e-7
 LP_OPTS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}

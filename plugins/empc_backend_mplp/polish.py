@@ -95,3 +95,45 @@ def snap_rows(H, h, Gc, gc, tol: float = 1e-6):
             H[i], h[i] = Gc[j], gc[j]
             count += 1
     return H, h, count
+
+
+def rebuild_exact(program, regions, eps: float, cost_scale: float, min_radius: float):
+    """Regions rebuilt from their active sets on the exact (unperturbed) data.
+
+    Used after exploring a problem whose right-hand sides were perturbed to
+    break primal degeneracy: the perturbation only decides *which* active sets
+    are found; every law and every row here comes from the original program.
+    Each region is {θ ∈ Θ : inactive rows primal feasible, λ_A(θ) ≥ 0} for
+    the polished least-norm law, with redundant rows removed; regions whose
+    exact Chebyshev radius is at most ``min_radius`` (the slivers the
+    perturbation created at degenerate points) and repeated active sets are
+    dropped. Returns (regions, dropped count).
+    """
+    from empc_cli.overlaps import _irredundant
+    from empc_cli.highs import DenseLP
+
+    from empc_cli.program import CriticalRegion
+
+    lp = DenseLP()
+    out, seen, dropped = [], set(), 0
+    for reg in regions:
+        key = tuple(reg.active)
+        if key in seen:
+            dropped += 1
+            continue
+        seen.add(key)
+        law = polished_law(program, reg.active, cost_scale)
+        if law is None:
+            dropped += 1
+            continue
+        K, k = law
+        G, g = exact_rows(program, reg.active, K, k, eps, cost_scale)
+        G, g = np.vstack([G, program.CRa]), np.concatenate([g, program.CRb])
+        centre, radius = lp.chebyshev(G, g)
+        if radius <= min_radius:
+            dropped += 1
+            continue
+        G, g = _irredundant(G, g)
+        centre, radius = lp.chebyshev(G, g)
+        out.append(CriticalRegion(G, g, K, k, key, centre, radius, dict(reg.extra, polished=True, rebuilt=True)))
+    return out, dropped
