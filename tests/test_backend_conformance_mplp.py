@@ -288,9 +288,9 @@ def test_no_overlaps(bname, cname):
             same = np.allclose(ra.K @ c + ra.k, rb.K @ c + rb.k, atol=1e-8) and np.allclose(ra.K, rb.K, atol=1e-8)
             assert same, f"regions {ra.active} and {rb.active} overlap with DIFFERENT laws (radius {r:.3g})"
             same_law.append((ra.active, rb.active, r))
-    if same_law:
-        pytest.xfail(f"{len(same_law)} overlapping pairs with identical laws (primal degeneracy), "
-                     f"e.g. {same_law[0][0]} / {same_law[0][1]} radius {same_law[0][2]:.3g}")
+    # identical (region, law) pairs from primal degenerate active sets are merged by the backend
+    assert not same_law, (f"{len(same_law)} overlapping pairs with identical laws, "
+                          f"e.g. {same_law[0][0]} / {same_law[0][1]} radius {same_law[0][2]:.3g}")
     multi = (V[:n_uniform] <= 0.0).sum(axis=1) > 1
     assert multi.mean() <= 0.01
 

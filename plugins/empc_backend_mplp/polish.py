@@ -106,8 +106,8 @@ def rebuild_exact(program, regions, eps: float, cost_scale: float, min_radius: f
     Each region is {θ ∈ Θ : inactive rows primal feasible, λ_A(θ) ≥ 0} for
     the polished least-norm law, with redundant rows removed; regions whose
     exact Chebyshev radius is at most ``min_radius`` (the slivers the
-    perturbation created at degenerate points) and repeated active sets are
-    dropped. Returns (regions, dropped count).
+    perturbation created at degenerate points), repeated active sets and
+    repeated (region, law) pairs are dropped. Returns (regions, dropped count).
     """
     from empc_cli.overlaps import _irredundant
     from empc_cli.highs import DenseLP
@@ -115,7 +115,7 @@ def rebuild_exact(program, regions, eps: float, cost_scale: float, min_radius: f
     from empc_cli.program import CriticalRegion
 
     lp = DenseLP()
-    out, seen, dropped = [], set(), 0
+    out, seen, shapes, dropped = [], set(), set(), 0
     for reg in regions:
         key = tuple(reg.active)
         if key in seen:
@@ -134,6 +134,12 @@ def rebuild_exact(program, regions, eps: float, cost_scale: float, min_radius: f
             dropped += 1
             continue
         G, g = _irredundant(G, g)
+        # primal degenerate sets: several active sets can give the same region and law
+        sig = (np.round(np.column_stack([G, g]), 9).tobytes(), np.round(np.column_stack([K, k]), 9).tobytes())
+        if sig in shapes:
+            dropped += 1
+            continue
+        shapes.add(sig)
         centre, radius = lp.chebyshev(G, g)
         out.append(CriticalRegion(G, g, K, k, key, centre, radius, dict(reg.extra, polished=True, rebuilt=True)))
     return out, dropped
