@@ -95,7 +95,8 @@ def solve(
                     f"[green]✓[/] {problem.name}: {partition.n_regions} regions, "
                     f"{partition.n_theta} parameters, {partition.n_u} input(s), backend {partition.metadata['backend']}, "
                     f"{row['solve_s']:.3f} s → {path}"
-                    + ("" if partition.continuous else " (overlapping regions: export with --tiebreak obj)")
+                    + ("" if partition.continuous or partition.metadata.get("overlaps_removed")
+                       else " (overlapping regions: export with --tiebreak obj)")
                 )
         if json_out:
             emit_json(results)
