@@ -144,7 +144,7 @@ import numpy as np
 
 from .arrays import as_matrix, as_vector
 from .errors import DimensionError, EmpcError
-from .problem import Bounds, LTIModel, Mode, Penalty, Problem, PWAModel
+from .problem import Bounds, LTIModel, Mode, Penalty, Problem, PWAModel, penalty_value
 from .program import MPLP, MPQP, AffineMap, SequenceFamily
 
 __all__ = [
@@ -877,13 +877,7 @@ def _delta_u(problem: Problem, theta, u: np.ndarray) -> np.ndarray:
     return np.diff(np.vstack([prev[None, :], u]), axis=0)
 
 
-def _term(e: np.ndarray, W: np.ndarray, norm) -> float:
-    if norm == 2:
-        return float(e @ W @ e)
-    We = W @ e
-    if not We.size:
-        return 0.0
-    return float(np.abs(We).sum()) if norm == 1 else float(np.abs(We).max())
+_term = penalty_value  # the data model defines what one cost term is
 
 
 def cost(problem: Problem, theta, v_sequence, modes=None) -> float:

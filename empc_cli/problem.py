@@ -317,6 +317,16 @@ class Problem:
         return maps
 
 
+def penalty_value(e: np.ndarray, W: np.ndarray, norm) -> float:
+    """One cost term: ``e'We`` (norm 2), ``‖We‖_1`` or ``‖We‖_∞`` (norm 1, ∞)."""
+    if norm == 2:
+        return float(e @ W @ e)
+    We = W @ e
+    if not We.size:
+        return 0.0
+    return float(np.abs(We).sum()) if norm == 1 else float(np.abs(We).max())
+
+
 def sha256_bytes(data: bytes) -> str:
     """Hex SHA-256 of a file's bytes (the ``SOURCE_SHA256`` of exports)."""
     return hashlib.sha256(data).hexdigest()

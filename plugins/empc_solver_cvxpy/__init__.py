@@ -69,6 +69,7 @@ import numpy as np
 
 from empc_cli.arrays import as_vector
 from empc_cli.plugin_api import Capabilities, OnlineResult, Status
+from empc_cli.problem import penalty_value
 
 __all__ = ["solver", "CvxpySolver", "solve_mpqp", "feasibility_margin", "FEAS_TOL"]
 
@@ -185,13 +186,7 @@ def _norm_of(problem):
     raise ValueError(f"objective.norm: expected 1, 2 or inf, got {norm!r}")
 
 
-def _term(e, W, norm) -> float:
-    if norm == 2:
-        return float(e @ W @ e)
-    We = W @ e
-    if not We.size:
-        return 0.0
-    return float(np.abs(We).sum()) if norm == 1 else float(np.abs(We).max())
+_term = penalty_value  # the data model defines what one cost term is
 
 
 # -------------------------------------------------------------- formulation

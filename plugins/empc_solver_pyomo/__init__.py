@@ -31,7 +31,7 @@ import numpy as np
 from empc_cli import __version__
 from empc_cli.arrays import as_vector
 from empc_cli.plugin_api import Capabilities, OnlineResult, Status
-from empc_cli.problem import LTIModel, Mode
+from empc_cli.problem import LTIModel, Mode, penalty_value
 
 FEAS_TOL = 1e-7
 _BIG = 1e7  # refuse big-M constants beyond this: the relaxation would be numerically meaningless
@@ -289,15 +289,14 @@ def trajectory_cost_and_violation(problem, theta, U):
         for k in poly.steps.steps():
             lhs = poly.Ex @ X[k] + (poly.Eu @ U[k] if k < N else 0.0)
             viol = max(viol, float(np.max((lhs - poly.e) / np.maximum(1.0, np.abs(poly.e)), initial=0.0)))
-    norm = (lambda v: float(np.sum(np.abs(v)))) if obj.norm == 1 else (lambda v: float(np.max(np.abs(v), initial=0.0)))
     J = 0.0
     for pen, f, r in ((obj.states, lambda k: X[k], parts["r_states"]), (obj.outputs, y, parts["r_outputs"]),
                       (obj.inputs, lambda k: U[k], parts["r_inputs"]), (obj.delta_u, du, 0.0)):
         if pen is not None:
             for k in pen.steps.steps():
-                J += norm(np.asarray(pen.weight) @ (f(k) - r))
+                J += penalty_value(f(k) - r, np.asarray(pen.weight), obj.norm)
     if obj.terminal is not None:
-        J += norm(np.asarray(obj.terminal) @ (X[N] - parts["r_states"]))
+        J += penalty_value(X[N] - parts["r_states"], np.asarray(obj.terminal), obj.norm)
     return J, viol
 
 
