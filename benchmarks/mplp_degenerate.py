@@ -1,11 +1,14 @@
 """The degenerate ∞-norm double integrator by horizon (run by hand, prints a table).
 
-    .venv/bin/python benchmarks/mplp_degenerate.py [N ...]       (default: 2 3 4)
-    .venv/bin/python benchmarks/mplp_degenerate.py --perturb 0 3   (explore the exact problem)
+    .venv/bin/python benchmarks/mplp_degenerate.py [N ...]       (default: 2 3 4 5)
+    .venv/bin/python benchmarks/mplp_degenerate.py --explorer mpqp 2 3   (the regularised mpQP route)
+    .venv/bin/python benchmarks/mplp_degenerate.py --explorer mpqp --perturb 0 3   (… on the exact problem)
 
-For each horizon: regions, solve time, explorer candidates, and a coverage
+For each horizon: regions, solve time, candidate active sets (geometric
+explorer: sets built at points; mpQP route: sets tested), and a coverage
 check on 4000 uniform samples against scipy's HiGHS LP (holes: LP-feasible θ
-in no region; wrong: a containing region whose law is not LP-optimal).
+in no region; wrong: a containing region whose law is not LP-optimal, or a
+region containing an LP-infeasible θ).
 """
 
 from __future__ import annotations
@@ -28,13 +31,17 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("horizons", nargs="*", type=int, default=[2, 3, 4])
-    ap.add_argument("--perturb", type=float, default=None, help="mplp perturb option (default: the backend's)")
+    ap.add_argument("horizons", nargs="*", type=int, default=[2, 3, 4, 5])
+    ap.add_argument("--explorer", choices=["auto", "geometric", "mpqp"], default=None,
+                    help="mplp explorer option (default: the backend's, geometric here)")
+    ap.add_argument("--perturb", type=float, default=None, help="mplp perturb option of the mpQP route")
     ap.add_argument("--samples", type=int, default=4000)
     args = ap.parse_args()
     text = (ROOT / "problems" / "double_integrator_inf.yaml").read_text()
     backend = default_registry().get("backend", "mplp")
     extra = {} if args.perturb is None else {"perturb": args.perturb}
+    if args.explorer is not None:
+        extra["explorer"] = args.explorer
     print(f"{'N':>3}{'regions':>9}{'seconds':>10}{'candidates':>12}{'feasible':>10}{'holes':>7}{'wrong':>7}")
     for N in args.horizons:
         prog = compile_problem(load_problem_text(re.sub(r"^horizon:\s*\d+", f"horizon: {N}", text, flags=re.M),

@@ -22,6 +22,21 @@ plus hand-derived facts.  Problems are written as A z ≤ b + S θ (F = 0).
   ‖x_k‖∞ ≤ 5 (k = 1..N), cost Σ_{k=1}^{N} ‖x_k‖∞ + Σ_{k=0}^{N−1} |u_k|,
   condensed by hand with slacks: z = [u_0..u_{N−1}, t_1..t_N, s_0..s_{N−1}],
   θ = x₀ ∈ [−5, 5]² (rows in :func:`di_inf_rows`).
+* ``dup_rows`` — b1 with row 0 repeated, row 1 doubled (same half-space,
+  scaled rows) and the parameter row 0·z ≤ 8 + θ₁ (tightens Θ to θ₁ ≥ −8):
+  the same laws as b1.
+* ``face_3d`` — min −(z₁+z₂+z₃) s.t. z₁+z₂+z₃ ≤ 3 + θ₁, 0 ≤ z_i ≤ u(θ) =
+  1.5 + ½θ₂, and the implied z_i + z_j ≤ 2u(θ) (tight at the vertex u·1:
+  primal degenerate there); Θ = [−1, 1]².  Dual degenerate: the whole 2-D
+  face of the sum row is optimal where it is not cut by the bounds.
+  J* = −min(3 + θ₁, 3u); least-norm z* = min(1 + θ₁/3, u)·(1, 1, 1); two
+  regions split by θ₁ = 1.5 + 1.5θ₂.
+* ``mpc1_2in`` — 1-norm MPC, two states and two inputs: x⁺ = [[1, 1], [0, 1]]x
+  + [[0.5, 0.2], [1, −0.4]]u, |u_k,j| ≤ 1, ‖x_k‖∞ ≤ 5, cost Σ_{k=1}^{3} ‖x_k‖₁ +
+  Σ_{k=0}^{2} ‖u_k‖₁ (one slack per component), θ = x₀ ∈ [−4, 4]².
+* ``mpc1_track`` — 1-norm tracking with a free reference (p = 3): the double
+  integrator, cost Σ_{k=1}^{2} |x_k,1 − r| + 0.1 Σ_{k=0}^{1} |u_k|, |u| ≤ 1,
+  ‖x_k‖∞ ≤ 5, θ = (x₁, x₂, r) ∈ [−3, 3]³.
 """
 
 from __future__ import annotations
@@ -180,5 +195,108 @@ def di_inf(N: int = 5) -> LPCase:
     return LPCase(f"di_inf_N{N}", P, laws=[(np.zeros(2), np.zeros(3 * N), 0.0)])
 
 
+def dup_rows() -> LPCase:
+    """b1 plus a repeated row, a doubled row and a parameter-only row (module docstring)."""
+    base = b1_dual_degenerate().program
+    A = np.vstack([base.A, base.A[0], 2.0 * base.A[1], np.zeros(2)])
+    b = np.concatenate([base.b, [base.b[0], 2.0 * base.b[1], 8.0]])
+    S = np.vstack([base.S, base.S[0], 2.0 * base.S[1], [1.0, 0.0]])
+    P = MPLP.create(None, base.c, A, b, S, [-10, -10], [10, 10])
+    return LPCase("dup_rows", P, laws=[(np.zeros(2), np.array([3.2, 1.6]), -8.0)])
+
+
+def face_3d() -> LPCase:
+    """A whole 2-D face optimal, primal degenerate at the bound vertex (module docstring)."""
+    A, b, S = [[1, 1, 1]], [3.0], [[1.0, 0.0]]
+    for i in range(3):
+        e = np.eye(3)[i]
+        A += [e, -e]
+        b += [1.5, 0.0]
+        S += [[0.0, 0.5], [0.0, 0.0]]
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        A.append(np.eye(3)[i] + np.eye(3)[j])
+        b.append(3.0)
+        S.append([0.0, 1.0])
+    P = MPLP.create(None, [-1, -1, -1], np.array(A, float), np.array(b), np.array(S, float), [-1, -1], [1, 1])
+    laws = []
+    for t1, t2 in [(0.0, 0.0), (-0.8, 0.3), (0.9, -0.6), (1.0, -1.0), (0.5, 0.9), (-1.0, -1.0)]:
+        u = 1.5 + 0.5 * t2
+        v = min(1 + t1 / 3, u)
+        laws.append((np.array([t1, t2]), np.full(3, v), -3 * v))
+    return LPCase("face_3d", P, n_regions=2, laws=laws)
+
+
+def mpc1_rows(Ad, Bd, N, umax, xmax, Q, R, C=None):
+    """(c, A, b, S) of 1-norm MPC: Σ_{k=1}^{N} ‖Q(C x_k − r)‖₁ + Σ_{k=0}^{N−1} ‖R u_k‖₁, |u| ≤ umax, ‖x_k‖∞ ≤ xmax.
+
+    z = [u_0..u_{N−1}, t (N·rows Q), s (N·rows R)], θ = x₀ (C None: no reference) or [x₀; r].
+    """
+    Ad, Bd, Q, R = (np.atleast_2d(np.asarray(M, float)) for M in (Ad, Bd, Q, R))
+    nx, nu = Bd.shape
+    nq, nr = Q.shape[0], R.shape[0]
+    track = C is not None
+    C = np.eye(nx) if C is None else np.atleast_2d(np.asarray(C, float))
+    ny = C.shape[0]
+    p = nx + (ny if track else 0)
+    nz = N * (nu + nq + nr)
+    iu = lambda k, j: k * nu + j
+    it = lambda k, i: N * nu + (k - 1) * nq + i
+    isl = lambda k, j: N * (nu + nq) + k * nr + j
+    A, b, S = [], [], []
+
+    def row(a, rhs, s):
+        A.append(a)
+        b.append(rhs)
+        S.append(s)
+
+    Ak, G = np.eye(nx), np.zeros((nx, N * nu))
+    for k in range(N):  # |u_k,j| ≤ umax
+        for j in range(nu):
+            for sg in (1.0, -1.0):
+                a = np.zeros(nz)
+                a[iu(k, j)] = sg
+                row(a, umax, np.zeros(p))
+    for k in range(1, N + 1):
+        G = Ad @ G
+        G[:, (k - 1) * nu:k * nu] += Bd
+        Ak = Ad @ Ak
+        for i in range(nx):  # ±x_k,i ≤ xmax
+            for sg in (1.0, -1.0):
+                a = np.zeros(nz)
+                a[:N * nu] = sg * G[i]
+                row(a, xmax, np.r_[-sg * Ak[i], np.zeros(p - nx)])
+        QC = Q @ C
+        for i in range(nq):  # ±(Q(C x_k − r))_i ≤ t_k,i
+            for sg in (1.0, -1.0):
+                a = np.zeros(nz)
+                a[:N * nu] = sg * (QC @ G)[i]
+                a[it(k, i)] = -1.0
+                row(a, 0.0, np.r_[-sg * (QC @ Ak)[i], sg * Q[i] if track else np.zeros(0)])
+    for k in range(N):  # ±(R u_k)_j ≤ s_k,j
+        for j in range(nr):
+            for sg in (1.0, -1.0):
+                a = np.zeros(nz)
+                a[iu(k, 0):iu(k, 0) + nu] = sg * R[j]
+                a[isl(k, j)] = -1.0
+                row(a, 0.0, np.zeros(p))
+    c = np.concatenate([np.zeros(N * nu), np.ones(N * (nq + nr))])
+    return c, np.array(A), np.array(b), np.array(S)
+
+
+def mpc1_2in() -> LPCase:
+    """1-norm MPC with two inputs (module docstring)."""
+    c, A, b, S = mpc1_rows([[1, 1], [0, 1]], [[0.5, 0.2], [1, -0.4]], 3, 1.0, 5.0, np.eye(2), np.eye(2))
+    P = MPLP.create(None, c, A, b, S, [-4, -4], [4, 4], theta_names=("x1", "x2"))
+    return LPCase("mpc1_2in", P, laws=[(np.zeros(2), np.zeros(P.n_z), 0.0)])
+
+
+def mpc1_track() -> LPCase:
+    """1-norm tracking of x₁ with a free reference, θ = (x₁, x₂, r) (module docstring)."""
+    c, A, b, S = mpc1_rows([[1, 1], [0, 1]], [[0.5], [1]], 2, 1.0, 5.0, [[1.0]], [[0.1]], C=[[1.0, 0.0]])
+    P = MPLP.create(None, c, A, b, S, [-3, -3, -3], [3, 3, 3], theta_names=("x1", "x2", "r"))
+    return LPCase("mpc1_track", P, laws=[(np.zeros(3), np.zeros(P.n_z), 0.0)])
+
+
 def all_cases(di_horizon: int = 5) -> list:
-    return [b1_dual_degenerate(), b2_primal_degenerate(), b3_cone(), lp_1d(), di_inf(di_horizon)]
+    return [b1_dual_degenerate(), b2_primal_degenerate(), b3_cone(), lp_1d(), di_inf(di_horizon), dup_rows(),
+            face_3d(), mpc1_2in(), mpc1_track()]

@@ -17,8 +17,11 @@ Problems in ``conformance_mplp``.  The reference is scipy's ``linprog``
 7. determinism.
 
 The ∞-norm double integrator runs with horizon ``EMPC_MPLP_DI_HORIZON``
-(default 3, about 2 s; N = 4 takes about 25 s, N = 5 minutes — too long for
-this suite, run it by hand).
+(default 5, the shipped problem: about 1 s to solve with the geometric
+explorer, 76 regions).  Further degenerate cases: duplicate/scaled/parameter
+rows (``dup_rows``), a dual degenerate cost with a whole 2-D face optimal
+(``face_3d``), 1-norm MPC with two inputs (``mpc1_2in``) and with a free
+reference, p = 3 (``mpc1_track``).
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from empc_cli.errors import BackendError, DimensionError
 from empc_cli.plugin_api import SolveOptions
 from empc_cli.program import MPLP
 
-DI_HORIZON = int(os.environ.get("EMPC_MPLP_DI_HORIZON", "3"))
+DI_HORIZON = int(os.environ.get("EMPC_MPLP_DI_HORIZON", "5"))
 CASES = {c.name: c for c in cm.all_cases(DI_HORIZON)}
 HOLE_TOL = 1e-7
 LP_OPTS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
@@ -434,3 +437,55 @@ def test_rejects_other_program_kinds(bname):
     P = MPQP.create([[1.0]], None, None, [[1.0]], [1.0], None, [-1.0], [1.0])
     with pytest.raises(BackendError):
         BACKENDS[bname].solve(P, SolveOptions())
+
+
+# ------------------------------------------------- the mplp backend's own routes
+needs_mplp = pytest.mark.skipif("mplp" not in BACKENDS, reason="the first-party mplp backend is not installed")
+
+
+@needs_mplp
+@pytest.mark.parametrize("cname", ["b1_dual_degenerate", "face_3d", "lp_1d", "dup_rows", "mpc1_track"])
+def test_mplp_geometric_and_mpqp_routes_agree(cname):
+    """Both explorers return the least-norm optimiser: equal laws wherever both have a region."""
+    case, geo = solved("mplp", cname)
+    assert geo.stats["explorer"] == "geometric"
+    reg = BACKENDS["mplp"].solve(case.program, SolveOptions(extra={"explorer": "mpqp"}))
+    assert reg.stats["explorer"] == "mpqp"
+    P = case.program
+    rng = np.random.default_rng(7)
+    Th = P.theta_lb + rng.random((2000, P.n_theta)) * (P.theta_ub - P.theta_lb)
+    Vg, Vr = violations(geo, Th), violations(reg, Th)
+    compared = 0
+    for i in np.flatnonzero((Vg.min(axis=1) <= -1e-7) & (Vr.min(axis=1) <= -1e-7)):
+        a, b = geo.regions[int(np.argmin(Vg[i]))], reg.regions[int(np.argmin(Vr[i]))]
+        za, zb = a.K @ Th[i] + a.k, b.K @ Th[i] + b.k
+        assert np.allclose(za, zb, atol=1e-6 * max(1.0, np.abs(zb).max())), (Th[i], za, zb)
+        compared += 1
+    assert compared > 0
+    # the two routes cover the same set: a point well inside one route's regions is in the other's
+    assert not np.any((Vg.min(axis=1) <= -1e-7) & (Vr.min(axis=1) > 1e-7))
+    assert not np.any((Vr.min(axis=1) <= -1e-7) & (Vg.min(axis=1) > 1e-7))
+
+
+@needs_mplp
+@pytest.mark.parametrize("cname", list(CASES))
+def test_mplp_geometric_coverage_stats(cname):
+    """Every facet piece was resolved and the final audit found no uncovered feasible point."""
+    case, res = solved("mplp", cname)
+    st = res.stats
+    assert st["explorer"] == "geometric"
+    assert st["unresolved_pieces"] == 0 and st["audit_reseeds"] == 0, st
+    assert st["audit_points"] > 0 and st["facets"] >= st["boundary_facets"]
+
+
+@needs_mplp
+def test_mplp_explorer_option_checked():
+    mplp = BACKENDS["mplp"]
+    with pytest.raises(BackendError, match="explorer"):
+        mplp.solve(CASES["lp_1d"].program, SolveOptions(extra={"explorer": "bogus"}))
+    # F ≠ 0: the geometric explorer does not apply; "auto" takes the mpQP route
+    P = MPLP.create([[1.0], [0.0]], [0.0, 1.0], [[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [1.0, -1.0]],
+                    [1.0, 1.0, 0.0, 0.0], None, [-1.0], [1.0])
+    with pytest.raises(BackendError, match="geometric explorer needs"):
+        mplp.solve(P, SolveOptions(extra={"explorer": "geometric"}))
+    assert mplp.solve(P, SolveOptions()).stats["explorer"] == "mpqp"

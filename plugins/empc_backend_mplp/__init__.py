@@ -1,7 +1,28 @@
-"""mpLP backend: the least-norm optimiser through a regularised mpQP.
+"""mpLP backend: the least-norm optimiser, explored geometrically or through a regularised mpQP.
 
 ``backend.solve(program, options)`` returns every full-dimensional critical
-region of an :class:`empc_cli.program.MPLP` (ALGORITHMS.md (b)1):
+region of an :class:`empc_cli.program.MPLP` (ALGORITHMS.md (b)1), with the
+least-norm LP optimiser as the law in each.
+
+**Geometric explorer** (default when the cost does not depend on θ, F = 0 —
+every 1/∞-norm MPC slack formulation — with n_z > 0 and no fixed parameter;
+:mod:`.geometric`). Regions are the exact least-norm sets of active sets
+(LP dual feasibility of the set, which for F = 0 does not depend on θ;
+primal feasibility; signs of the norm multipliers where an LP multiplier is
+zero; Θ), found at points by one regularised QP solve (DAQP, right-hand sides
+perturbed by ~1e-9 so that the set is nondegenerate; ε only selects the set).
+Every facet of every region is either on the boundary of the feasible
+parameter set (one LP in (z, θ)) or covered piece by piece by regions found
+just beyond it (polyhedral difference inside the facet's hyperplane); a final
+audit steps out of every facet centre and re-seeds from any LP-feasible point
+in no region. So the partition has no gaps by construction, and that is
+checked, not assumed. Identical (region, law) pairs are merged; regions do
+not overlap. On the ∞-norm double integrator (θ ∈ [−5, 5]²) N = 5 takes
+about 1 s (76 regions); the mpQP route below needed > 15 minutes.  If the
+geometric explorer fails (an audit point no set can be found for, or a
+region failing the LP check) the backend falls back to the mpQP route.
+
+**mpQP route** (F ≠ 0, fixed parameters, or ``explorer="mpqp"``):
 
 1. **Boundedness.** The recession cone {d : A_in d ≤ 0, A_eq d = 0} does not
    depend on θ.  If it is {0} every feasible LP is bounded.  Otherwise a
@@ -46,10 +67,13 @@ problem. Regions may still overlap with *identical* laws on primal
 degenerate sets (harmless for evaluation). With F ≠ 0 and an unbounded
 feasible set, unboundedness is detected only at the seed and check points.
 
-Backend-specific options (``SolveOptions.extra``): ``epsilon`` (absolute
-starting ε, overrides the rule), ``eps_rel`` (1e-6), ``max_retries`` (8),
-``verify_tol`` (1e-9), ``perturb`` (1e-6); all other keys (``method``, ``redundancy``, ``seeds``,
-``shrink``) are passed to the mpQP backend.
+Backend-specific options (``SolveOptions.extra``): ``explorer`` (``"auto"``,
+``"geometric"`` — an error when it does not apply —, ``"mpqp"``);
+``verify_tol`` (1e-9, both routes); ``epsilon`` (absolute starting ε, overrides
+the rule: the mpQP's ε, or the geometric point solves' ε), and for the mpQP
+route ``eps_rel`` (1e-6), ``max_retries`` (8), ``perturb`` (1e-6); all other
+keys (``method``, ``redundancy``, ``seeds``, ``shrink``) are passed to the
+mpQP backend.
 """
 
 from __future__ import annotations
@@ -68,7 +92,11 @@ from .regularise import DEFAULT_EPS_REL, regularised_program, starting_epsilon
 
 __version__ = "0.1.0"
 
-_OWN_OPTIONS = ("epsilon", "eps_rel", "max_retries", "verify_tol", "perturb")
+_OWN_OPTIONS = ("epsilon", "eps_rel", "max_retries", "verify_tol", "perturb", "explorer")
+#: Explorers: "geometric" (F = 0 only), "mpqp" (the regularised mpQP), "auto" (geometric when it applies).
+EXPLORERS = ("auto", "geometric", "mpqp")
+#: ε rule of the geometric explorer's point solves (ε only picks a set there; regions do not depend on it).
+GEO_EPS_REL = 1e-4
 #: Relative random perturbation of the right-hand sides during exploration (0: none). It breaks
 #: primal degeneracy — the slack rows of 1/∞-norm costs meet many at a time — so the explorer
 #: does not enumerate the subsets of degenerate vertices; the regions are then rebuilt from
@@ -153,6 +181,38 @@ def _polish(program, regions, cost_scale, eps):
     return out, count
 
 
+def geometric_applies(program) -> bool:
+    """Whether the geometric explorer handles ``program``: F = 0, n_z > 0, every parameter free."""
+    P = program
+    return (P.n_z > 0 and P.n_theta > 0 and not np.any(np.asarray(P.F) != 0)
+            and bool(np.all(np.asarray(P.theta_ub) > np.asarray(P.theta_lb))))
+
+
+def _to_original(program, geo, sreg, cost_scale, lp):
+    """A :class:`CriticalRegion` in θ units from a scaled region of the geometric explorer."""
+    from empc_cli.program import CriticalRegion
+
+    Dinv = 1.0 / geo.half
+    G = sreg.H * Dinv
+    g = sreg.h + G @ geo.mid
+    nrm = np.linalg.norm(G, axis=1)
+    G, g = G / nrm[:, None], g / nrm
+    active = tuple(int(i) for i in geo.rows[np.asarray(sreg.act, int)])
+    law = polished_law(program, active, cost_scale)
+    if law is None:  # cannot happen for a dual-feasible set; keep the scaled law mapped back
+        K = sreg.K * Dinv
+        k = sreg.k - K @ geo.mid
+    else:
+        K, k = law
+    centre, radius = lp.chebyshev(G, g)
+    if centre is None or radius <= 0 or np.any(G @ centre > g):
+        centre, radius = geo.theta(sreg.centre), 0.0
+    nz = np.linalg.norm(np.asarray(program.A)[list(active)], axis=1) if active else np.zeros(0)
+    lam = np.asarray(sreg.lam) / np.where(nz > 0, nz, 1.0)
+    extra = dict(lp_multipliers=lam, explorer="geometric", polished=law is not None)
+    return CriticalRegion(G, g, K, k, active, centre, float(radius), extra)
+
+
 class MPLPBackend:
     """The ``mplp`` backend object registered under ``empc.backends``."""
 
@@ -189,10 +249,17 @@ class MPLPBackend:
             eps_user = extra.get("epsilon")
             eps_user = None if eps_user is None else float(eps_user)
             perturb = float(extra.get("perturb", DEFAULT_PERTURB))
+            explorer = str(extra.get("explorer", "auto"))
         except (TypeError, ValueError) as exc:
             raise BackendError(f"mplp backend: bad option value: {exc}") from exc
         if eps_rel <= 0 or tol <= 0 or max_retries < 0 or (eps_user is not None and eps_user <= 0):
             raise BackendError("mplp backend: epsilon, eps_rel and verify_tol must be > 0, max_retries ≥ 0")
+        if explorer not in EXPLORERS:
+            raise BackendError(f"mplp backend: unknown explorer {explorer!r} ({', '.join(EXPLORERS)})")
+        geometric_ok = geometric_applies(program)
+        if explorer == "geometric" and not geometric_ok:
+            raise BackendError("mplp backend: the geometric explorer needs a θ-independent cost (F = 0), "
+                               "decision variables and no fixed parameters; use explorer='mpqp'")
         inner_opts = SolveOptions(tolerances=options.tolerances, jobs=options.jobs, max_regions=options.max_regions,
                                   extra={k: v for k, v in extra.items() if k not in _OWN_OPTIONS})
 
@@ -212,6 +279,14 @@ class MPLPBackend:
         eps0, info = starting_epsilon(program, oracle, eps_rel)
         if info["unbounded_seeds"]:
             raise _unbounded_error(info["unbounded_seeds"][0])
+        fallback = None
+        if geometric_ok and explorer != "mpqp":
+            try:
+                return self._solve_geometric(program, options, progress, oracle, info, eps_user, tol, cone_zero, t0)
+            except BackendError as exc:
+                if explorer == "geometric":
+                    raise
+                fallback = str(exc)
         eps = eps_user if eps_user is not None else eps0
         inner = _inner_backend()
 
@@ -251,6 +326,8 @@ class MPLPBackend:
             ex["epsilon"] = eps
             regions.append(replace(reg, extra=ex))
         stats = dict(res.stats)
+        if fallback is not None:
+            stats["geometric_failure"] = fallback
         stats.update(
             backend=self.name,
             version=self.version,
@@ -268,6 +345,7 @@ class MPLPBackend:
             verify_tol=tol,
             max_lp_gap=history[-1]["max_gap"],
             recession_cone_zero=bool(cone_zero),
+            explorer="mpqp",
             optimizer="least-norm",
             unique_optimizer=False,
             continuous=True,
@@ -277,6 +355,55 @@ class MPLPBackend:
         return BackendResult(regions=regions, stats=stats)
 
 
+    def _solve_geometric(self, program, options, progress, oracle, info, eps_user, tol, cone_zero, t0):
+        """Least-norm regions by geometric exploration (F = 0); see :mod:`.geometric`."""
+        from empc_cli.highs import DenseLP
+
+        from .geometric import Geometry, GeometryError
+        from .regularise import cost_scale as _cost_scale
+
+        s_q, s_z = info["cost_scale"], info["z_scale"]
+        eps = eps_user if eps_user is not None else (1.0 if s_q <= 0 else GEO_EPS_REL * s_q / s_z)
+        try:
+            geo = Geometry(program, region_tol=options.tolerances.region, max_regions=options.max_regions,
+                           progress=progress)
+            sregs = geo.explore(eps, feasible_parameter(program))
+        except GeometryError as exc:
+            raise BackendError(f"mplp backend (geometric explorer): {exc}") from exc
+        lp = DenseLP()
+        regions = [_to_original(program, geo, r, max(_cost_scale(program), s_q), lp) for r in sregs]
+        failures, worst = verify_regions(program, regions, oracle, tol)
+        if failures:
+            i, th, why = failures[0]
+            raise BackendError(
+                f"mplp backend (geometric explorer): {len(failures)} region(s) failed the LP-optimality check; "
+                f"e.g. region {i} at θ = {np.array2string(th, precision=6)}: {why}"
+            )
+        stats = dict(geo.stats)
+        stats.update(
+            backend=self.name,
+            version=self.version,
+            explorer="geometric",
+            candidates=len(geo.sets),
+            lps=geo.lp.count + stats["facet_lps"],
+            epsilon_point_solves=geo.eps,
+            cost_scale=s_q,
+            z_scale=s_z,
+            verify_lps=oracle.count,
+            verify_tol=tol,
+            max_lp_gap=worst,
+            recession_cone_zero=bool(cone_zero),
+            optimizer="least-norm",
+            unique_optimizer=False,
+            continuous=True,
+            regions=len(regions),
+            seconds=time.perf_counter() - t0,
+        )
+        if progress is not None:
+            progress(len(regions), 0)
+        return BackendResult(regions=regions, stats=stats)
+
+
 backend = MPLPBackend()
 
-__all__ = ["backend", "MPLPBackend", "verify_regions"]
+__all__ = ["backend", "MPLPBackend", "verify_regions", "geometric_applies"]

@@ -17,7 +17,37 @@ left as it is (the LP check will then decide).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import qr, solve_triangular
+from scipy.linalg import qr
+
+#: Up to this size triangular systems are solved by substitution in numpy: OpenBLAS's threaded
+#: trsm (behind scipy's solve_triangular) costs milliseconds per tiny call on a busy machine.
+_SMALL = 64
+
+
+def solve_triangular(R, B, trans="N", lower=False):
+    """Solve R X = B (trans "N") or Rᵀ X = B (trans "T") for upper-triangular R (``lower`` must be False)."""
+    assert not lower
+    n = R.shape[0]
+    if n > _SMALL:
+        from scipy.linalg import solve_triangular as st
+
+        return st(R, B, trans=trans, lower=False)
+    B = np.asarray(B, float)
+    X = np.array(B, dtype=float, copy=True)
+    vec = X.ndim == 1
+    if vec:
+        X = X[:, None]
+    if trans == "T":  # Rᵀ lower-triangular: forward substitution
+        for i in range(n):
+            if i:
+                X[i] -= R[:i, i] @ X[:i]
+            X[i] /= R[i, i]
+    else:  # back substitution
+        for i in range(n - 1, -1, -1):
+            if i < n - 1:
+                X[i] -= R[i, i + 1:] @ X[i + 1:]
+            X[i] /= R[i, i]
+    return X[:, 0] if vec else X
 
 #: ‖P_N [F, c]‖_max below this (relative to the cost scale) counts as zero.
 RANGE_TOL = 1e-9
