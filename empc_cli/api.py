@@ -91,8 +91,11 @@ def choose_backend(program_kind: str, registry: Registry | None = None) -> str:
 
 
 def render_export(partition: Partition, target: str = "python", *, tiebreak: str = "obj", tolerance: float = 1e-8,
-                  registry: Registry | None = None, name: str | None = None) -> dict:
-    """``{file name: bytes}`` of the exporter ``target`` for ``partition`` (nothing written)."""
+                  registry: Registry | None = None, name: str | None = None, extra: dict | None = None) -> dict:
+    """``{file name: bytes}`` of the exporter ``target`` for ``partition`` (nothing written).
+
+    ``extra`` is handed to the exporter as ``ExportOptions.extra`` (e.g. ``{"search": "sequential"}``).
+    """
     registry = registry or default_registry()
     plugin = registry.get("exporter", target)
     if plugin.capabilities.tiebreaks and tiebreak not in plugin.capabilities.tiebreaks:
@@ -100,7 +103,7 @@ def render_export(partition: Partition, target: str = "python", *, tiebreak: str
                           f"(supports: {', '.join(sorted(plugin.capabilities.tiebreaks))})")
     registry.check_requirements("exporter", target)
     opts = ExportOptions(name=name or partition.name, tiebreak=tiebreak, tolerance=tolerance,
-                         source_sha256=str(partition.metadata.get("problem_sha256", "")))
+                         source_sha256=str(partition.metadata.get("problem_sha256", "")), extra=dict(extra or {}))
     return plugin.export(partition, opts)
 
 

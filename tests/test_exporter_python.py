@@ -32,7 +32,7 @@ import pytest
 from empc_cli.partition import Partition, Region, assemble_partition
 from empc_cli.plugin_api import Exporter, ExportOptions
 from empc_cli.program import MPQP, CriticalRegion
-from empc_exporter_python import RESERVED, exporter, sanitize
+from empc_exporter_python import DEFAULT_SEARCH, RESERVED, SEARCHES, exporter, sanitize
 
 GOLDEN = Path(__file__).parent / "data" / "golden"
 TIEBREAKS = ("first-region", "obj")
@@ -116,9 +116,11 @@ def random_partition(M=300, p=5, nu=2, seed=7) -> Partition:
                      continuous=False, metadata={})
 
 
-def export(partition, name=None, tiebreak="obj", tol=1e-8, sha=SHA) -> bytes:
+def export(partition, name=None, tiebreak="obj", tol=1e-8, sha=SHA, search=None) -> bytes:
     name = partition.name if name is None else name
-    files = exporter.export(partition, ExportOptions(name=name, tiebreak=tiebreak, tolerance=tol, source_sha256=sha))
+    extra = {} if search is None else {"search": search}
+    files = exporter.export(partition, ExportOptions(name=name, tiebreak=tiebreak, tolerance=tol, source_sha256=sha,
+                                                     extra=extra))
     assert set(files) == {f"{name}.py"}
     return files[f"{name}.py"]
 
@@ -206,20 +208,40 @@ def test_data_is_exact(tmp_path):
     assert not mod._H.flags.writeable
 
 
+@pytest.mark.parametrize("search", SEARCHES)
 @pytest.mark.parametrize("tiebreak", TIEBREAKS)
 @pytest.mark.parametrize("build,n", [(line_partition, 800), (overlap_partition, 1500), (square_partition, 1500),
                                      (random_partition, 1200)])
-def test_matches_reference(tmp_path, build, n, tiebreak):
+def test_matches_reference(tmp_path, build, n, tiebreak, search):
     P = build()
-    mod = load(tmp_path, export(P, tiebreak=tiebreak), P.name)
+    mod = load(tmp_path, export(P, tiebreak=tiebreak, search=search), P.name)
     assert mod.TIEBREAK == tiebreak and mod.N_REGIONS == P.n_regions and mod.TOL == 1e-8
+    assert mod.SEARCH == search
     assert_matches(P, getattr(mod, P.name), tiebreak, samples(P, n, seed=11))
 
 
 @pytest.mark.parametrize("tiebreak", TIEBREAKS)
-def test_tol_keyword(tmp_path, tiebreak):
+def test_searches_agree(tmp_path, tiebreak):
+    """Every search strategy returns the same array, bit for bit, at every sampled θ (NaN outside)."""
+    P = random_partition(M=120, seed=4)
+    fns = [getattr(load(tmp_path, export(P, tiebreak=tiebreak, search=s), P.name), P.name) for s in SEARCHES]
+    for theta in samples(P, 600, seed=9):
+        outs = [fn(theta) for fn in fns]
+        for u in outs[1:]:
+            np.testing.assert_array_equal(u, outs[0])
+
+
+def test_default_search():
+    src = export(overlap_partition()).decode()
+    assert f"SEARCH = {DEFAULT_SEARCH!r}" in src and f"Search:     {DEFAULT_SEARCH}" in src
+    assert export(overlap_partition()) == export(overlap_partition(), search=DEFAULT_SEARCH)
+
+
+@pytest.mark.parametrize("search", SEARCHES)
+@pytest.mark.parametrize("tiebreak", TIEBREAKS)
+def test_tol_keyword(tmp_path, tiebreak, search):
     P = overlap_partition()
-    fn = getattr(load(tmp_path, export(P, tiebreak=tiebreak), "overlap"), "overlap")
+    fn = getattr(load(tmp_path, export(P, tiebreak=tiebreak, search=search), "overlap"), "overlap")
     for tol in (0.1, -1e-3):
         assert_matches(P, fn, tiebreak, samples(P, 300, seed=5), tol=tol)
     assert np.isnan(fn([0.0, 0.85])).all() and not np.isnan(fn([0.0, 0.85], tol=0.1)).any()
@@ -240,10 +262,11 @@ def test_obj_differs_from_first_region(tmp_path):
     assert np.isnan(obj([5.0, 0.0])).all()
 
 
+@pytest.mark.parametrize("search", SEARCHES)
 @pytest.mark.parametrize("tiebreak", TIEBREAKS)
-def test_input_forms(tmp_path, tiebreak):
+def test_input_forms(tmp_path, tiebreak, search):
     P = overlap_partition()
-    fn = load(tmp_path, export(P, tiebreak=tiebreak), "overlap").overlap
+    fn = load(tmp_path, export(P, tiebreak=tiebreak, search=search), "overlap").overlap
     want = P.evaluate([0.25, -0.5], tiebreak)
     for x in ([0.25, -0.5], (0.25, -0.5), np.array([0.25, -0.5]), np.array([[0.25], [-0.5]]),
               np.array([[0.25, -0.5]]), [np.float32(0.25), -0.5], np.array([1, -2]) * np.array([0.25, 0.25])):
@@ -291,8 +314,8 @@ def test_generated_code_shape(tiebreak):
 
 def test_reserved_names_cover_generated_globals():
     """Every global the generated code defines or reads is in RESERVED (so a problem name cannot shadow it)."""
-    for tiebreak in TIEBREAKS:
-        tree = _module_ast(export(overlap_partition(), name="prob", tiebreak=tiebreak))
+    for tiebreak, search in itertools.product(TIEBREAKS, SEARCHES):
+        tree = _module_ast(export(overlap_partition(), name="prob", tiebreak=tiebreak, search=search))
         local, loaded, stored = set(), set(), set()
         for f in [n for n in tree.body if isinstance(n, ast.FunctionDef)]:
             local |= {a.arg for a in f.args.args + f.args.kwonlyargs}
@@ -321,6 +344,8 @@ def test_bad_options():
         export(overlap_partition(), tiebreak="nearest")
     with pytest.raises(ValueError, match="tolerance"):
         export(overlap_partition(), tol=float("nan"))
+    with pytest.raises(ValueError, match="search"):
+        export(overlap_partition(), search="bisection")
 
 
 def test_injection(tmp_path):
@@ -383,8 +408,8 @@ def test_empty_and_rowless_regions(tmp_path):
                    alpha=np.zeros(2), beta=-0.1, K=np.zeros((1, 2)), k=np.zeros(1))
     Q = Partition(name="mixed", regions=(P.regions[0], whole, P.regions[1]), parameter_names=("a", "b"),
                   input_names=("u1", "u2"), theta_lb=-np.ones(2), theta_ub=np.ones(2))
-    for tiebreak in TIEBREAKS:
-        fn = load(tmp_path, export(Q, tiebreak=tiebreak), "mixed").mixed
+    for tiebreak, search in itertools.product(TIEBREAKS, SEARCHES):
+        fn = load(tmp_path, export(Q, tiebreak=tiebreak, search=search), "mixed").mixed
         assert_matches(Q, fn, tiebreak, samples(Q, 300, seed=2))
 
 
@@ -399,3 +424,18 @@ def test_render_export_through_core():
 
 def test_no_sys_modules_leak():
     assert not [m for m in sys.modules if m.startswith("_empc_test_")]
+
+
+def test_cli_search_option(workdir, cli):
+    """``empc export --search S`` reaches the exporter (SEARCH = S); a bad value is a usage error (exit 2)."""
+    P = overlap_partition()
+    P.save(workdir / "out" / "overlap.partition.npz")
+    for search in SEARCHES:
+        res = cli("export", "out/overlap.partition.npz", "--search", search, "-q")
+        assert res.exit_code == 0, res.stderr
+        mod = load(workdir, (workdir / "out" / "overlap.py").read_bytes(), "overlap")
+        assert mod.SEARCH == search
+    assert cli("export", "out/overlap.partition.npz", "-q").exit_code == 0
+    assert load(workdir, (workdir / "out" / "overlap.py").read_bytes(), "overlap").SEARCH == DEFAULT_SEARCH
+    res = cli("export", "out/overlap.partition.npz", "--search", "bisection")
+    assert res.exit_code == 2 and res.stderr.startswith("error: --search")

@@ -10,6 +10,7 @@ import typer
 from .common import DebugOpt, JsonOpt, OutOpt, QuietOpt, console, emit_json, fail, guarded
 
 TIEBREAKS = ("first-region", "obj")
+SEARCHES = ("sequential", "vectorized")
 
 
 def export(
@@ -19,6 +20,11 @@ def export(
                                  help="Where regions overlap: first-region (Alg. 1) or obj (least cost, Alg. 2)."),
     target: str = typer.Option("python", "--target", help="Exporter plugin (see `empc plugins`)."),
     tol: float = typer.Option(1e-8, "--tol", help="Containment tolerance of the generated evaluator."),
+    search: Optional[str] = typer.Option(
+        None, "--search",
+        help="Point location in the generated evaluator: sequential (the paper's loop over regions) or "
+             "vectorized (one matrix product); default: the exporter's fastest (vectorized).",
+        show_default=False),
     out: Path = OutOpt,
     debug: bool = DebugOpt,
     quiet: bool = QuietOpt,
@@ -32,6 +38,8 @@ def export(
     with guarded(debug):
         if tiebreak not in TIEBREAKS:
             fail(f"--tiebreak: must be one of {', '.join(TIEBREAKS)}, got {tiebreak!r}")
+        if search is not None and search not in SEARCHES:
+            fail(f"--search: must be one of {', '.join(SEARCHES)}, got {search!r}")
         if not (tol >= 0 and tol < 1):
             fail(f"--tol: must be in [0, 1), got {tol}")
         if not sources:
@@ -41,7 +49,8 @@ def export(
         partitions = [partition_for(s, out, quiet=quiet or json_out) for s in sources]
         staged = {}
         for partition in partitions:
-            for rel, data in render_export(partition, target, tiebreak=tiebreak, tolerance=tol).items():
+            for rel, data in render_export(partition, target, tiebreak=tiebreak, tolerance=tol,
+                                           extra={"search": search} if search else None).items():
                 staged[Path(out) / rel] = data
         written = atomic_write_many(dict(sorted(staged.items())))
         if json_out:

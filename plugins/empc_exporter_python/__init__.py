@@ -1,10 +1,12 @@
 """The ``python`` exporter: a partition → one standalone numpy-only module.
 
 ``export(partition, options)`` returns ``{"<name>.py": bytes}``; the core
-writes it. The module defines ``<name>(x, *, tol=TOL)`` — the paper's
-sequential search (Algorithm 1 for ``first-region``, Algorithm 2 for ``obj``) —
-plus descriptive constants (``PARAMETERS``, ``INPUTS``, ``TIEBREAK``, ``TOL``,
-``N_REGIONS``, ``SOURCE_SHA256``, ``EMPC_VERSION``). See :mod:`.codegen`.
+writes it. The module defines ``<name>(x, *, tol=TOL)`` — Algorithm 1 of the
+paper for ``first-region``, Algorithm 2 for ``obj``, found by the point-location
+strategy ``options.extra["search"]`` (``sequential`` or ``vectorized``, the
+default) — plus descriptive constants (``PARAMETERS``, ``INPUTS``, ``TIEBREAK``,
+``TOL``, ``SEARCH``, ``N_REGIONS``, ``SOURCE_SHA256``, ``EMPC_VERSION``). See
+:mod:`.codegen`.
 """
 
 from __future__ import annotations
@@ -12,9 +14,10 @@ from __future__ import annotations
 from empc_cli import __version__
 from empc_cli.plugin_api import Capabilities, ExportOptions
 
-from .codegen import RESERVED, TIEBREAKS, check_name, render, sanitize
+from .codegen import DEFAULT_SEARCH, RESERVED, SEARCHES, TIEBREAKS, check_name, render, sanitize
 
-__all__ = ["PythonExporter", "exporter", "render", "sanitize", "check_name", "RESERVED"]
+__all__ = ["PythonExporter", "exporter", "render", "sanitize", "check_name", "RESERVED", "SEARCHES",
+           "DEFAULT_SEARCH"]
 
 
 class PythonExporter:
@@ -26,7 +29,8 @@ class PythonExporter:
         targets=frozenset({"python"}),
         tiebreaks=frozenset(TIEBREAKS),
         requires=("numpy",),
-        notes="standalone module; imports numpy and math only; division-free evaluation",
+        notes="standalone module; imports numpy and math only; division-free evaluation; "
+              "options: search = sequential | vectorized",
     )
 
     def export(self, partition, options: ExportOptions) -> dict:

@@ -2,12 +2,17 @@
 
 The generated module needs only numpy (and math). It holds the partition's data
 as module-level numpy arrays (built once, at import) and one public function,
-named after the problem, that implements the paper's sequential search:
+named after the problem, that picks a region by the tiebreak rule:
 
 * ``first-region`` — Algorithm 1: the first region (in partition order) that
   contains θ;
 * ``obj`` — Algorithm 2: among all regions that contain θ, the one of least
   cost J_i(θ), ties to the lower index.
+
+``options.extra["search"]`` (module constant ``SEARCH``) chooses how the
+containing regions are found — the result is the same: ``sequential`` loops
+over the regions as in the paper; ``vectorized`` (the default) evaluates every
+region's inequalities in one matrix product.
 
 Containment is "every row of ``H_i θ − h_i`` is ≤ tol", computed on the same
 stacked arrays as :meth:`Partition.containing` (``np.logical_and.reduceat``
@@ -45,6 +50,12 @@ from empc_cli import __version__ as EMPC_GENERATOR_VERSION
 
 TIEBREAKS = ("first-region", "obj")
 
+#: Point-location strategies of the generated function (``options.extra["search"]``):
+#: ``sequential`` — the paper's loop over regions (Alg. 1/2), for reference;
+#: ``vectorized`` — every region's inequalities in one matrix product.
+SEARCHES = ("sequential", "vectorized")
+DEFAULT_SEARCH = "vectorized"
+
 #: Names the generated module defines at module level or looks up globally
 #: (builtins included). The problem name becomes a module-level function, so it
 #: must not be one of these (``tests/test_exporter_python.py`` checks the list
@@ -54,12 +65,12 @@ RESERVED = frozenset({
     "np", "math",
     # public constants
     "PROBLEM", "PARAMETERS", "INPUTS", "N_PARAMETERS", "N_INPUTS", "N_REGIONS",
-    "TIEBREAK", "TOL", "SOURCE_SHA256", "EMPC_VERSION",
+    "TIEBREAK", "TOL", "SEARCH", "SOURCE_SHA256", "EMPC_VERSION",
     # private data and helpers
     "_H", "_h", "_OFFSETS", "_STARTS", "_F", "_G", "_GAMMA", "_ALPHA", "_BETA",
     "_SHAPE_ERROR", "_as_theta",
     # builtins used by the generated code
-    "ValueError", "int", "str",
+    "ValueError", "int", "str", "range",
 })
 
 _WIDTH = 96
@@ -166,7 +177,7 @@ def _region_data(partition):
     return out
 
 
-def _docstring(partition, options, names, inputs, n_regions) -> str:
+def _docstring(partition, options, names, inputs, n_regions, search) -> str:
     meta = partition.metadata or {}
     units = meta.get("units") or {}
     if not isinstance(units, dict):
@@ -226,6 +237,7 @@ def _docstring(partition, options, names, inputs, n_regions) -> str:
         *listing("u", inputs, "INPUTS"),
         "",
         f"Tiebreak:   {options.tiebreak}",
+        f"Search:     {search} ({_SEARCH_TEXT[search]})",
         f"Tolerance:  {_num(options.tolerance)}",
         f"Regions:    {n_regions}",
         f"Source:     {source}",
@@ -242,6 +254,48 @@ def _docstring(partition, options, names, inputs, n_regions) -> str:
     ]
     return '"""' + "\n".join(lines) + '\n"""'
 
+
+_SEARCH_TEXT = {
+    "sequential": "a loop over the regions in partition order, as in the paper",
+    "vectorized": "all regions' inequalities in one matrix product",
+}
+
+_FUNCTION_SEQ_FIRST = '''
+def {fn}(x, *, tol=TOL):
+    """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
+
+    x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
+    1-D or column (p x 1) array. Returns all NaN when no region contains x.
+    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    """
+    theta = _as_theta(x)
+    for i in range(N_REGIONS):
+        lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
+        if (_H[lo:hi] @ theta - _h[lo:hi] <= tol).all():
+            return _F[i] @ theta + _G[i]
+    return np.full(N_INPUTS, np.nan)
+'''
+
+_FUNCTION_SEQ_OBJ = '''
+def {fn}(x, *, tol=TOL):
+    """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
+
+    x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
+    1-D or column (p x 1) array. Returns all NaN when no region contains x.
+    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    """
+    theta = _as_theta(x)
+    best, best_cost = -1, 0.0
+    for i in range(N_REGIONS):
+        lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
+        if (_H[lo:hi] @ theta - _h[lo:hi] <= tol).all():
+            cost = theta @ _GAMMA[i] @ theta + _ALPHA[i] @ theta + _BETA[i]
+            if best < 0 or cost < best_cost:
+                best, best_cost = i, cost
+    if best < 0:
+        return np.full(N_INPUTS, np.nan)
+    return _F[best] @ theta + _G[best]
+'''
 
 _FUNCTION_FIRST = '''
 def {fn}(x, *, tol=TOL):
@@ -292,6 +346,12 @@ def _as_theta(x):
 '''
 
 
+_FUNCTIONS = {
+    ("sequential", False): _FUNCTION_SEQ_FIRST, ("sequential", True): _FUNCTION_SEQ_OBJ,
+    ("vectorized", False): _FUNCTION_FIRST, ("vectorized", True): _FUNCTION_OBJ,
+}
+
+
 def render(partition, options) -> str:
     """The generated module's source text for ``partition`` under ``options``."""
     fn = check_name(options.name)
@@ -306,6 +366,10 @@ def render(partition, options) -> str:
     data = _region_data(partition)
     M = len(data)
     obj = options.tiebreak == "obj"
+    extra = getattr(options, "extra", None) or {}
+    search = extra.get("search") or DEFAULT_SEARCH
+    if search not in SEARCHES:
+        raise ValueError(f"python exporter: unknown search {search!r} (supports: {', '.join(SEARCHES)})")
 
     # Stacked inequalities. A region without rows is all of R^p; it gets the row
     # 0'θ ≤ +inf so every region owns ≥ 1 row (reduceat needs that).
@@ -329,12 +393,12 @@ def render(partition, options) -> str:
 
     parts = [
         f"# generated by empc {EMPC_GENERATOR_VERSION} \u2014 do not edit",
-        _docstring(partition, options, names, inputs, M),
+        _docstring(partition, options, names, inputs, M, search),
         "",
         "@IMPORTS@",
         "",
         f"__all__ = ({fn!r}, 'PROBLEM', 'PARAMETERS', 'INPUTS', 'N_PARAMETERS', 'N_INPUTS', 'N_REGIONS',",
-        "           'TIEBREAK', 'TOL', 'SOURCE_SHA256', 'EMPC_VERSION')",
+        "           'TIEBREAK', 'TOL', 'SEARCH', 'SOURCE_SHA256', 'EMPC_VERSION')",
         "",
         f"PROBLEM = {fn!r}",
         f"PARAMETERS = {names!r}",
@@ -344,6 +408,7 @@ def render(partition, options) -> str:
         f"N_REGIONS = {M}",
         f"TIEBREAK = {options.tiebreak!r}",
         f"TOL = {_num(tol)}",
+        f"SEARCH = {search!r}",
         f"SOURCE_SHA256 = {str(options.source_sha256 or '')!r}",
         f"EMPC_VERSION = {version_lit}",
         "",
@@ -370,7 +435,7 @@ def render(partition, options) -> str:
     parts += [
         "",
         _AS_THETA,
-        (_FUNCTION_OBJ if obj else _FUNCTION_FIRST).format(fn=fn),
+        _FUNCTIONS[search, obj].format(fn=fn),
     ]
     text = "\n".join(parts)
     head, body = text.split("@IMPORTS@", 1)  # the first one is ours: the docstring is sanitised

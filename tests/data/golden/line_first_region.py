@@ -15,6 +15,7 @@ Inputs u, in this order:
     u[0]  u  [N]
 
 Tiebreak:   first-region
+Search:     vectorized (all regions' inequalities in one matrix product)
 Tolerance:  1e-08
 Regions:    3
 Source:     problems/line.yaml
@@ -33,7 +34,7 @@ comparisons only.
 import numpy as np
 
 __all__ = ('line', 'PROBLEM', 'PARAMETERS', 'INPUTS', 'N_PARAMETERS', 'N_INPUTS', 'N_REGIONS',
-           'TIEBREAK', 'TOL', 'SOURCE_SHA256', 'EMPC_VERSION')
+           'TIEBREAK', 'TOL', 'SEARCH', 'SOURCE_SHA256', 'EMPC_VERSION')
 
 PROBLEM = 'line'
 PARAMETERS = ('x',)
@@ -43,6 +44,7 @@ N_INPUTS = 1
 N_REGIONS = 3
 TIEBREAK = 'first-region'
 TOL = 1e-08
+SEARCH = 'vectorized'
 SOURCE_SHA256 = '0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef'
 EMPC_VERSION = '0.1.0'
 

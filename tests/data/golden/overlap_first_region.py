@@ -17,6 +17,7 @@ Inputs u, in this order:
     u[1]  u2
 
 Tiebreak:   first-region
+Search:     vectorized (all regions' inequalities in one matrix product)
 Tolerance:  1e-08
 Regions:    2
 Source:     overlap.yaml
@@ -35,7 +36,7 @@ comparisons only.
 import numpy as np
 
 __all__ = ('overlap', 'PROBLEM', 'PARAMETERS', 'INPUTS', 'N_PARAMETERS', 'N_INPUTS', 'N_REGIONS',
-           'TIEBREAK', 'TOL', 'SOURCE_SHA256', 'EMPC_VERSION')
+           'TIEBREAK', 'TOL', 'SEARCH', 'SOURCE_SHA256', 'EMPC_VERSION')
 
 PROBLEM = 'overlap'
 PARAMETERS = ('a', 'b')
@@ -45,6 +46,7 @@ N_INPUTS = 2
 N_REGIONS = 2
 TIEBREAK = 'first-region'
 TOL = 1e-08
+SEARCH = 'vectorized'
 SOURCE_SHA256 = '0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef'
 EMPC_VERSION = '0.1.0'
 
