@@ -281,3 +281,78 @@ def test_gif_encoder_roundtrip():
     rgb = np.array(palette, np.uint8)[idx].tobytes()
     img = pygame.image.load(io.BytesIO(encode_gif([rgb, rgb], 64, 300, palette)), "x.gif")
     assert pygame.image.tobytes(img, "RGB") == rgb
+
+
+# ------------------------------------------------------- θ by parameter name
+class _Named:
+    """A stand-in problem that only names its parameters and their box."""
+
+    def __init__(self, names, lb, ub):
+        self.parameters = names
+        self.theta_names = tuple(names)
+        self.theta_lb, self.theta_ub = np.array(lb, float), np.array(ub, float)
+
+
+def test_vocabulary_features_on_a_hand_built_frame():
+    from empc_scenario_flappy import VOCABULARY, _features
+
+    g = fresh(200, -3, [Pipe(10, 120), Pipe(154, 200), Pipe(298, 90)])
+    f = _features(g, 12.0)
+    assert set(f) == set(VOCABULARY)
+    # pipe at x = 10: right edge 62 > 57, so it is still the target; dx = 10 + 52 − 57 = 5
+    assert (f["p"], f["v"], f["p_ref"], f["p_ref_next"], f["dx"], f["gap_top"]) == (212, -3, 170, 250, 5, 120)
+    g.step(False)                  # pipes move to 6: right edge 58 > 57, still the target
+    assert _features(g, 0.0)["dx"] == 1
+    g.step(False)                  # 2 + 52 = 54 ≤ 57: the next pipe is the target now
+    f = _features(g, 0.0)
+    assert (f["p_ref"], f["p_ref_next"], f["dx"], f["gap_top"]) == (250, 140, 146 + 52 - 57, 200)
+    g.pipes = g.pipes[:2]          # no pipe after the target yet: p_ref_next falls back to p_ref
+    assert _features(g, 0.0)["p_ref_next"] == 250
+
+
+def test_theta_follows_the_problem_parameter_order():
+    seen = []
+
+    def law(th):
+        seen.append(th.copy())
+        return np.array([0.0])
+
+    prob = _Named(["dx", "p_ref_next", "gap_top", "v", "p"], [-1e3] * 5, [1e3] * 5)
+    scenario.run(prob, law, {"games": 1, "seed": 3, "max_frames": 1})
+    g = Game.new(3)
+    assert seen[0].tolist() == [488 + 52 - 57, g.pipes[1].gap_centre, g.pipes[0].gap_y, -9, g.y + 12]
+
+
+def test_unknown_parameter_name_is_a_clear_error():
+    from empc_cli.errors import PluginError
+
+    with pytest.raises(PluginError, match="cannot supply 'wind'"):
+        scenario.run(_Named(["p", "wind"], [0, 0], [1, 1]), lambda th: np.array([0.0]), {"games": 1})
+
+
+def test_default_scenario_by_name_or_stem():
+    from empc_cli.commands.simulate import default_scenario
+
+    assert default_scenario("flappy", ["flappy"]) == "flappy"
+    assert default_scenario("flappy_pro", ["flappy"]) == "flappy"
+    assert default_scenario("flappy_pro", ["flappy", "flappy_pro"]) == "flappy_pro"
+    assert default_scenario("drone", ["flappy"]) == "drone"
+
+
+def test_flappy_pro_model_is_the_game_frame_by_frame():
+    """problems/flappy_pro.yaml predicts the engine's next (centre, v) exactly, for every flap pattern."""
+    from empc_cli.compile import predict
+    from empc_cli.loader import load_problem
+
+    problem = load_problem(ROOT / "problems" / "flappy_pro.yaml")
+    rng = np.random.default_rng(4)
+    N = problem.horizon
+    for _ in range(200):
+        y, v = int(rng.integers(0, 300)), int(rng.integers(-9, 11))
+        flaps = rng.integers(0, 2, N)
+        x, _, _ = predict(problem, np.array([y + 12.0, v, 200.0]), flaps.astype(float))
+        g = fresh(y, v)
+        for k in range(N):
+            assert (x[k, 0], x[k, 1]) == (g.y + 12, g.v)
+            g.step(bool(flaps[k]))
+        assert (x[N, 0], x[N, 1]) == (g.y + 12, g.v)

@@ -31,6 +31,15 @@ def exported_law(problem, out_dir):
     return law
 
 
+def default_scenario(problem_name: str, installed) -> str:
+    """The scenario for a problem: its own name if installed, else its part before the first ``_``."""
+    installed = set(installed)
+    if problem_name in installed:
+        return problem_name
+    stem = problem_name.split("_", 1)[0]
+    return stem if stem in installed else problem_name
+
+
 def simulate(
     problem_file: Path = typer.Argument(..., metavar="PROBLEM", help="Problem YAML file.", show_default=False),
     games: int = typer.Option(10, "--games", "-n", min=1, max=1_000_000, help="Number of games (episodes)."),
@@ -45,7 +54,8 @@ def simulate(
                                           show_default=False),
     window: bool = typer.Option(False, "--window", help="Play in a real window at 30 fps (needs pygame)."),
     scenario: Optional[str] = typer.Option(None, "--scenario",
-                                           help="Scenario plugin (see `empc plugins`); default: the problem's name.",
+                                           help="Scenario plugin (see `empc plugins`); default: the problem's name, "
+                                                "or its part before the first '_' (flappy_pro → flappy).",
                                            show_default=False),
     out: Path = OutOpt,
     debug: bool = DebugOpt,
@@ -64,7 +74,7 @@ def simulate(
             fail(f"--render: the file must end in .gif or .png, got {render.name!r}")
         problem = load_problem(problem_file)
         registry = default_registry()
-        name = scenario or problem.name
+        name = scenario or default_scenario(problem.name, registry.names("scenario"))
         if name not in registry.names("scenario"):
             known = ", ".join(registry.names("scenario")) or "none installed"
             fail(f"no scenario plugin named {name!r} (installed: {known}); choose one with --scenario")

@@ -3,20 +3,30 @@
 Registered under the ``empc.scenarios`` entry-point group; ``empc simulate
 problems/flappy.yaml`` picks it because its name equals the problem's name.
 
-The controller, once per frame (before the frame is played):
+The controller, once per frame (before the frame is played), gets θ built
+**by parameter name** from this vocabulary (:data:`VOCABULARY`), in the order
+of the problem's ``parameters``, so any problem that names its parameters
+from it can be played:
 
-* θ = (p, v, p_ref) with ``v`` the bird's current velocity and ``p_ref`` the
-  gap centre ``gap_y + 50`` of the **target pipe**: the first pipe pair whose
-  right edge ``x + 52`` is still right of the bird's left edge ``x = 57``
-  (:meth:`game.Game.target_pipe`). ``p`` depends on ``aim``:
-  ``"centre"`` (default) ``p = y + 12``, the bird's centre, so the law steers
-  the bird's centre to the gap centre; ``"top"`` ``p = y``, the top edge, as
-  the paper's player did. The model is invariant under a common shift of p
-  and p_ref, so shifting p is the same as aiming with an offset, and it keeps
-  p_ref inside the partition's box.
-* θ is clipped into the parameter box (``problem.parameters``) first.
-* ``u = law(θ)``; flap iff ``u[0] > 0.5``; a NaN answer (no region) is no flap
-  and is counted in ``nan_frames``.
+* ``p`` — the bird's vertical position [px, y down]; with ``aim="centre"``
+  (default) the centre of its 34 × 24 box ``y + 12``, with ``aim="top"`` the
+  top edge ``y`` as the paper's player used. The shipped models are invariant
+  under a common shift of p and the references, so this is aiming with an
+  offset, and it keeps θ inside the partition's box.
+* ``v`` — the vertical velocity [px/frame, positive = falling].
+* ``p_ref`` — the gap centre ``gap_y + 50`` of the **target pipe**: the first
+  pipe pair whose right edge ``x + 52`` is still right of the bird's left edge
+  ``x = 57`` (:meth:`game.Game.target_pipe`).
+* ``p_ref_next`` — the gap centre of the pipe after it (``p_ref`` while that
+  pipe does not exist yet).
+* ``dx`` — ``x + 52 − 57`` of the target pipe: px from the bird's left edge to
+  that pipe's right edge (> 0).
+* ``gap_top`` — ``gap_y`` of the target pipe.
+
+θ is clipped into the parameter box (``problem.parameters``) first;
+``u = law(θ)``; flap iff ``u[0] > 0.5``; a NaN answer (no region) is no flap
+and is counted in ``nan_frames``. A parameter name outside the vocabulary is
+an error (:class:`~empc_cli.errors.PluginError` naming it: exit 2 in the CLI).
 
 Options of :meth:`FlappyScenario.run` (a mapping; all optional):
 ``games`` (10), ``seed`` (0; game i uses ``random.Random(seed + i)``),
@@ -37,39 +47,63 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from empc_cli.errors import PluginError
 from empc_cli.plugin_api import Capabilities
 
-from .game import BIRD_H, Game
+from .game import BIRD_H, BIRD_X, PIPE_W, Game
 
 __all__ = ["scenario", "FlappyScenario", "play_game", "Game"]
 
+#: Parameter names the scenario can supply (see the module docstring).
+VOCABULARY = ("p", "v", "p_ref", "p_ref_next", "dx", "gap_top")
 MAX_FRAMES = 100_000      # per game: about 2,700 pipes, 55 minutes of play at 30 fps
 PROGRESS_EVERY = 2_000
 
 
-def _box(problem, options):
+def _box(problem, options, n=3):
     """(lb, ub) of θ: ``options['box']``, else the problem's parameter box, else unbounded."""
     if options.get("box") is not None:
         lb, ub = options["box"]
         return np.asarray(lb, float), np.asarray(ub, float)
     if problem is not None and getattr(problem, "parameters", None):
         return np.asarray(problem.theta_lb, float), np.asarray(problem.theta_ub, float)
-    return np.full(3, -np.inf), np.full(3, np.inf)
+    return np.full(n, -np.inf), np.full(n, np.inf)
 
 
-def play_game(law: Callable, seed, *, lb, ub, max_pipes=None, max_frames=MAX_FRAMES, aim="centre",
-              on_frame=None, progress=None, timings=None) -> dict:
+def _features(game: Game, shift: float) -> dict:
+    """Every :data:`VOCABULARY` value at the current frame."""
+    target = game.target_pipe()
+    i = game.pipes.index(target)
+    after = game.pipes[i + 1] if i + 1 < len(game.pipes) else target
+    return {"p": game.y + shift, "v": game.v, "p_ref": target.gap_centre, "p_ref_next": after.gap_centre,
+            "dx": target.x + PIPE_W - BIRD_X, "gap_top": target.gap_y}
+
+
+def theta_names(problem) -> tuple:
+    """The problem's parameter names, checked against :data:`VOCABULARY` (default: p, v, p_ref)."""
+    names = tuple(problem.theta_names) if problem is not None and getattr(problem, "parameters", None) \
+        else ("p", "v", "p_ref")
+    unknown = [n for n in names if n not in VOCABULARY]
+    if unknown:
+        raise PluginError(f"parameters: the flappy scenario cannot supply {', '.join(map(repr, unknown))} "
+                         f"(it knows {', '.join(VOCABULARY)})")
+    return names
+
+
+def play_game(law: Callable, seed, *, lb, ub, names=("p", "v", "p_ref"), max_pipes=None, max_frames=MAX_FRAMES,
+              aim="centre", on_frame=None, progress=None, timings=None) -> dict:
     """Play one game with ``law``; returns score, frames, NaN frames and why it ended.
 
-    ``on_frame(game)`` is called before every frame (drawing); returning
-    False stops the game (a closed window). ``timings`` (a list) collects the
-    nanoseconds of every law call.
+    θ is ``[features[n] for n in names]`` clipped to [lb, ub]. ``on_frame(game)``
+    is called before every frame (drawing); returning False stops the game (a
+    closed window). ``timings`` (a list) collects the nanoseconds of every law call.
     """
     game = Game.new(seed)
     shift = BIRD_H / 2 if aim == "centre" else 0.0
-    lb0, lb1, lb2 = (float(x) for x in lb)
-    ub0, ub1, ub2 = (float(x) for x in ub)
-    theta = np.empty(3)
+    bounds = [(float(a), float(b)) for a, b in zip(lb, ub)]
+    if len(bounds) != len(names):
+        raise ValueError(f"box has {len(bounds)} entries for {len(names)} parameters")
+    theta = np.empty(len(names))
     nan_frames = 0
     flaps = 0
     clock = time.perf_counter_ns
@@ -81,9 +115,9 @@ def play_game(law: Callable, seed, *, lb, ub, max_pipes=None, max_frames=MAX_FRA
         if on_frame is not None and on_frame(game) is False:
             ended = "stopped"
             break
-        theta[0] = min(max(game.y + shift, lb0), ub0)
-        theta[1] = min(max(game.v, lb1), ub1)
-        theta[2] = min(max(game.target_pipe().gap_centre, lb2), ub2)
+        feats = _features(game, shift)
+        for i, (n, (lo, hi)) in enumerate(zip(names, bounds)):
+            theta[i] = min(max(feats[n], lo), hi)
         t0 = clock()
         u = law(theta)
         t1 = clock()
@@ -117,7 +151,7 @@ class FlappyScenario:
         problems=frozenset({"hybrid-linear"}),
         requires=("numpy",),
         notes="Flappy Bird (sourabhv/FlappyBirdClone 2014-17 physics) played by the law at "
-              "θ = (p, v, p_ref); --render/--window need pygame: pip install 'empc[game]'",
+              "θ by name from p, v, p_ref, p_ref_next, dx, gap_top; --render/--window need pygame: pip install 'empc[game]'",
     )
 
     def run(self, problem, law: Callable[[np.ndarray], np.ndarray], options: Mapping[str, Any]) -> dict:
@@ -133,7 +167,8 @@ class FlappyScenario:
         render_path = options.get("render")
         window = bool(options.get("window", False))
         progress = options.get("progress")
-        lb, ub = _box(problem, options)
+        names = theta_names(problem)
+        lb, ub = _box(problem, options, len(names))
 
         recorder = viewer = None
         if render_path is not None:
@@ -161,7 +196,7 @@ class FlappyScenario:
                     if progress is not None:
                         progress(done, games, score)
 
-                results.append(play_game(law, seed + i, lb=lb, ub=ub, max_pipes=max_pipes, max_frames=max_frames,
+                results.append(play_game(law, seed + i, lb=lb, ub=ub, names=names, max_pipes=max_pipes, max_frames=max_frames,
                                          aim=aim, on_frame=on_frame if hooks else None, progress=tick,
                                          timings=timings))
                 if progress is not None:
