@@ -62,6 +62,8 @@ def solve(
                                 show_default=False),
     remove_overlaps: bool = typer.Option(False, "--remove-overlaps",
                                          help="Linear costs: cut overlapping regions exactly into a true partition (first-region valid)."),
+    merge: bool = typer.Option(False, "--merge",
+                               help="Join regions of the same law and cost whose union is convex (exact; after --remove-overlaps)."),
     jobs: int = typer.Option(1, "--jobs", "-j", min=1, max=256, help="Local worker processes (hybrid: sequences in parallel)."),
     out: Path = OutOpt,
     debug: bool = DebugOpt,
@@ -86,9 +88,19 @@ def solve(
                 partition = _remove(partition)
                 if not (quiet or json_out):
                     console.print(f"  {problem.name}: overlaps removed, {before} → {partition.n_regions} regions")
+            merged = None
+            if merge:
+                from ..merge import merge_regions
+
+                partition, stats = merge_regions(partition)
+                merged = {"before": stats.before, "after": stats.after, "merge_s": round(stats.seconds, 4)}
+                if not (quiet or json_out):
+                    console.print(f"  {problem.name}: merged: {stats.before} → {stats.after} regions ({stats.seconds:.2f} s)")
             path = partition.save(partition_path(out, problem.name))
             row = summary(partition, path)
             row["wall_s"] = round(time.perf_counter() - t0, 4)
+            if merged is not None:
+                row["merged"] = merged
             results.append(row)
             if not (quiet or json_out):
                 console.print(
