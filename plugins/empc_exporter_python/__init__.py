@@ -3,8 +3,9 @@
 ``export(partition, options)`` returns ``{"<name>.py": bytes}``; the core
 writes it. The module defines ``<name>(x, *, tol=TOL)`` — Algorithm 1 of the
 paper for ``first-region``, Algorithm 2 for ``obj``, found by the point-location
-strategy ``options.extra["search"]`` (``sequential`` or ``vectorized``, the
-default) — plus descriptive constants (``PARAMETERS``, ``INPUTS``, ``TIEBREAK``,
+strategy ``options.extra["search"]`` (``sequential``, ``vectorized`` or
+``tree``, the default: a search tree built at export, see :mod:`.tree`; the
+module falls back to ``vectorized`` and says so when the tree cannot be built) — plus descriptive constants (``PARAMETERS``, ``INPUTS``, ``TIEBREAK``,
 ``TOL``, ``SEARCH``, ``N_REGIONS``, ``SOURCE_SHA256``, ``EMPC_VERSION``). See
 :mod:`.codegen`.
 """
@@ -30,7 +31,7 @@ class PythonExporter:
         tiebreaks=frozenset(TIEBREAKS),
         requires=("numpy",),
         notes="standalone module; imports numpy and math only; division-free evaluation; "
-              "options: search = sequential | vectorized",
+              "options: search = sequential | vectorized | tree (default)",
     )
 
     def export(self, partition, options: ExportOptions) -> dict:

@@ -10,9 +10,17 @@ named after the problem, that picks a region by the tiebreak rule:
   cost J_i(θ), ties to the lower index.
 
 ``options.extra["search"]`` (module constant ``SEARCH``) chooses how the
-containing regions are found — the result is the same: ``sequential`` loops
-over the regions as in the paper; ``vectorized`` (the default) evaluates every
-region's inequalities in one matrix product.
+containing regions are found: ``sequential`` loops over the regions as in the
+paper; ``vectorized`` evaluates every region's inequalities in one matrix
+product (the same result); ``tree`` (the default) walks a binary search tree
+over hyperplanes built at export (:mod:`.tree`): straight-line scalar code for
+≤ 6 parameters and ≤ 4000 nodes, node tables otherwise. Its leaves name laws
+(laws equal within 1e-9 of the size of u are one), so its u may differ by that
+much, and within the tolerance of a boundary it may pick another containing
+region; its NaN pattern is the vectorized search's (it hands θ near or outside
+the feasible set to it). When the tree cannot be built the module uses
+``vectorized`` and its docstring says why. Every strategy evaluates the chosen
+law left to right (``_law``), so equal choices give equal bits.
 
 Containment is "every row of ``H_i θ − h_i`` is ≤ tol", computed on the same
 stacked arrays as :meth:`Partition.containing` (``np.logical_and.reduceat``
@@ -53,8 +61,13 @@ TIEBREAKS = ("first-region", "obj")
 #: Point-location strategies of the generated function (``options.extra["search"]``):
 #: ``sequential`` — the paper's loop over regions (Alg. 1/2), for reference;
 #: ``vectorized`` — every region's inequalities in one matrix product.
-SEARCHES = ("sequential", "vectorized")
-DEFAULT_SEARCH = "vectorized"
+#: ``tree`` — a binary search tree over hyperplanes, built at export (see :mod:`.tree`).
+SEARCHES = ("sequential", "vectorized", "tree")
+DEFAULT_SEARCH = "tree"
+
+#: Straight-line tree code for at most this many parameters and nodes (node tables beyond).
+TREE_INLINE_PARAMETERS = 6
+TREE_INLINE_NODES = 4000
 
 #: Names the generated module defines at module level or looks up globally
 #: (builtins included). The problem name becomes a module-level function, so it
@@ -68,9 +81,10 @@ RESERVED = frozenset({
     "TIEBREAK", "TOL", "SEARCH", "SOURCE_SHA256", "EMPC_VERSION",
     # private data and helpers
     "_H", "_h", "_OFFSETS", "_STARTS", "_F", "_G", "_GAMMA", "_ALPHA", "_BETA",
-    "_SHAPE_ERROR", "_as_theta",
+    "_SHAPE_ERROR", "_as_theta", "_law", "_FL", "_GL", "_array", "_vectorized",
+    "_IN", "_TREE_A", "_TREE_B", "_TREE_L", "_TREE_R", "_TREE_LEAF", "_TREE_ROOT", "_TREE_LO", "_TREE_HI",
     # builtins used by the generated code
-    "ValueError", "int", "str", "range",
+    "ValueError", "TypeError", "int", "str", "range", "float", "map", "type", "list", "tuple", "zip",
 })
 
 _WIDTH = 96
@@ -177,7 +191,7 @@ def _region_data(partition):
     return out
 
 
-def _docstring(partition, options, names, inputs, n_regions, search) -> str:
+def _docstring(partition, options, names, inputs, n_regions, search, note=()) -> str:
     meta = partition.metadata or {}
     units = meta.get("units") or {}
     if not isinstance(units, dict):
@@ -238,6 +252,7 @@ def _docstring(partition, options, names, inputs, n_regions, search) -> str:
         "",
         f"Tiebreak:   {options.tiebreak}",
         f"Search:     {search} ({_SEARCH_TEXT[search]})",
+        *[f"            {sanitize(line)}" for line in note],
         f"Tolerance:  {_num(options.tolerance)}",
         f"Regions:    {n_regions}",
         f"Source:     {source}",
@@ -258,7 +273,111 @@ def _docstring(partition, options, names, inputs, n_regions, search) -> str:
 _SEARCH_TEXT = {
     "sequential": "a loop over the regions in partition order, as in the paper",
     "vectorized": "all regions' inequalities in one matrix product",
+    "tree": "a binary search tree over hyperplanes built at export",
 }
+
+_TREE_INLINE = '''
+def {fn}(x, *, tol=TOL):
+    """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
+
+    x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
+    1-D or column (p x 1) array. Returns all NaN when no region contains x.
+    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    A tol other than TOL uses the vectorized search.
+    """
+    if tol != TOL:
+        return _vectorized(x, tol=tol)
+    if type(x) is list or type(x) is tuple:
+        try:
+            {targets} = map(float, x)
+        except (TypeError, ValueError):
+            {targets} = _as_theta(x).tolist()
+    else:
+        {targets} = _as_theta(x).tolist()
+    if not ({box}):
+        {outside}
+@BODY@
+'''
+
+_TREE_TABLE = '''
+def {fn}(x, *, tol=TOL):
+    """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
+
+    x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
+    1-D or column (p x 1) array. Returns all NaN when no region contains x.
+    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    A tol other than TOL uses the vectorized search.
+    """
+    if tol != TOL:
+        return _vectorized(x, tol=tol)
+    theta = _as_theta(x)
+    t = theta.tolist()
+    for j in range(N_PARAMETERS):
+        if not (_TREE_LO[j] <= t[j] <= _TREE_HI[j]):
+            return {outside}
+    k = _TREE_ROOT
+    while k >= 0:
+        a = _TREE_A[k]
+        s = a[0] * t[0]
+        for j in range(1, N_PARAMETERS):
+            s = s + a[j] * t[j]
+        k = _TREE_L[k] if s <= _TREE_B[k] else _TREE_R[k]
+    r = _TREE_LEAF[-k - 1]
+    if r >= 0:
+        return _law(r, theta)
+    if r == -1:
+        return np.full(N_INPUTS, np.nan)
+    return _vectorized(theta)
+'''
+
+
+def _tuple(name, values, fmt) -> str:
+    toks = [fmt(v) for v in values]
+    if not toks:
+        return f"{name} = ()"
+    return "\n".join([f"{name} = ("] + _wrapped(toks, "    ") + [")"])
+
+
+def _tree_parts(partition, options, fn):
+    """(search, note lines, data parts, function text) for ``search = tree``; falls back to vectorized."""
+    from . import tree as _tree
+
+    try:
+        t = _tree.build(partition, options.tiebreak, float(options.tolerance))
+    except _tree.TreeUnavailable as exc:
+        return "vectorized", ["tree requested but not built - vectorized search used instead -", str(exc)], [], None
+    st = t.stats
+    p = partition.n_theta
+    inline = p <= TREE_INLINE_PARAMETERS and st["nodes"] <= TREE_INLINE_NODES
+    note = [f"{st['nodes']} nodes, {st['leaves']} leaves, depth {st['depth']}, {st['laws']} distinct laws,",
+            "straight-line code" if inline else "node tables walked in a loop"]
+    if st.get("trivial"):
+        note += [st["trivial"] + " - every x goes to the vectorized search"]
+    if inline:
+        targets = ", ".join(f"t{j}" for j in range(p)) + ("," if p == 1 else "")
+        box = " and ".join(f"{_num(t.lo[j])} <= t{j} <= {_num(t.hi[j])}" for j in range(p))
+        body, helpers = _tree.render_inline(t, partition, options.tiebreak, fn)
+        outside = "return np.full(N_INPUTS, np.nan)" if t.outside_nan else "return _vectorized(x)"
+        text = _TREE_INLINE.format(fn=fn, targets=targets, box=box, outside=outside).replace("@BODY@", "\n".join(body))
+        text = "\n".join(helpers) + "\n\n" + text if helpers else text
+        return "tree", note, [], text
+    d = _tree.table_data(t, partition)
+    data = [
+        "# Search tree: node k tests _TREE_A[k] @ x <= _TREE_B[k] (then _TREE_L[k], else _TREE_R[k]),",
+        "# a child c < 0 is leaf -c-1 - a region index, -1 (NaN) or -2 (vectorized search).",
+        f"_TREE_ROOT = {d['ROOT']}",
+        _tuple("_TREE_LO", t.lo, _num),
+        _tuple("_TREE_HI", t.hi, _num),
+        "_TREE_A = (",
+        *["    (" + ", ".join(_num(v) for v in a) + ("," if len(a) == 1 else "") + ")," for a in d["A"]],
+        ")",
+        _tuple("_TREE_B", d["B"], _num),
+        _tuple("_TREE_L", d["L"], str),
+        _tuple("_TREE_R", d["R"], str),
+        _tuple("_TREE_LEAF", d["LEAF"], str),
+    ]
+    outside = "np.full(N_INPUTS, np.nan)" if t.outside_nan else "_vectorized(theta)"
+    return "tree", note, data, _TREE_TABLE.format(fn=fn, outside=outside)
 
 _FUNCTION_SEQ_FIRST = '''
 def {fn}(x, *, tol=TOL):
@@ -272,7 +391,7 @@ def {fn}(x, *, tol=TOL):
     for i in range(N_REGIONS):
         lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
         if (_H[lo:hi] @ theta - _h[lo:hi] <= tol).all():
-            return _F[i] @ theta + _G[i]
+            return _law(i, theta)
     return np.full(N_INPUTS, np.nan)
 '''
 
@@ -294,7 +413,7 @@ def {fn}(x, *, tol=TOL):
                 best, best_cost = i, cost
     if best < 0:
         return np.full(N_INPUTS, np.nan)
-    return _F[best] @ theta + _G[best]
+    return _law(best, theta)
 '''
 
 _FUNCTION_FIRST = '''
@@ -310,7 +429,7 @@ def {fn}(x, *, tol=TOL):
     if hits.size == 0:
         return np.full(N_INPUTS, np.nan)
     i = hits[0]
-    return _F[i] @ theta + _G[i]
+    return _law(i, theta)
 '''
 
 _FUNCTION_OBJ = '''
@@ -329,7 +448,7 @@ def {fn}(x, *, tol=TOL):
     if hits.size > 1:
         costs = [theta @ _GAMMA[j] @ theta + _ALPHA[j] @ theta + _BETA[j] for j in hits]
         i = hits[int(np.argmin(costs))]
-    return _F[i] @ theta + _G[i]
+    return _law(i, theta)
 '''
 
 _AS_THETA = '''
@@ -345,6 +464,23 @@ def _as_theta(x):
     return theta
 '''
 
+
+_LAW = '''
+_FL = _F.tolist()
+_GL = _G.tolist()
+
+
+def _law(i, theta):
+    """u = _F[i] @ theta + _G[i], summed left to right (the same float operations as the tree's code)."""
+    t = theta.tolist()
+    out = []
+    for row, g in zip(_FL[i], _GL[i]):
+        acc = row[0] * t[0]
+        for j in range(1, N_PARAMETERS):
+            acc = acc + row[j] * t[j]
+        out.append(acc + g)
+    return _array(out, dtype=np.float64)
+'''
 
 _FUNCTIONS = {
     ("sequential", False): _FUNCTION_SEQ_FIRST, ("sequential", True): _FUNCTION_SEQ_OBJ,
@@ -391,9 +527,13 @@ def render(partition, options) -> str:
     shape_error = (f"{fn}(x): expected {p} parameter value(s) {names!r} as a list, tuple, "
                    f"1-D or column array; got an array of shape ")
 
+    note, tree_data, tree_fn = [], [], None
+    if search == "tree":
+        search, note, tree_data, tree_fn = _tree_parts(partition, options, fn)
+
     parts = [
         f"# generated by empc {EMPC_GENERATOR_VERSION} \u2014 do not edit",
-        _docstring(partition, options, names, inputs, M, search),
+        _docstring(partition, options, names, inputs, M, search, note),
         "",
         "@IMPORTS@",
         "",
@@ -432,11 +572,11 @@ def render(partition, options) -> str:
             _per_region("_ALPHA", [d[5] for d in data], (M, p)),
             _per_region("_BETA", [d[6] for d in data], (M,)),
         ]
-    parts += [
-        "",
-        _AS_THETA,
-        _FUNCTIONS[search, obj].format(fn=fn),
-    ]
+    parts += ["", "_array = np.array", _LAW]
+    if tree_fn is None:
+        parts += [_AS_THETA, _FUNCTIONS[search, obj].format(fn=fn)]
+    else:
+        parts += tree_data + [_AS_THETA, _FUNCTIONS["vectorized", obj].format(fn="_vectorized"), tree_fn]
     text = "\n".join(parts)
     head, body = text.split("@IMPORTS@", 1)  # the first one is ours: the docstring is sanitised
     # math is imported only when the data holds an inf or NaN literal.

@@ -15,7 +15,9 @@ Inputs u, in this order:
     u[0]  u  [N]
 
 Tiebreak:   first-region
-Search:     vectorized (all regions' inequalities in one matrix product)
+Search:     tree (a binary search tree over hyperplanes built at export)
+            2 nodes 3 leaves depth 2 3 distinct laws
+            straight-line code
 Tolerance:  1e-08
 Regions:    3
 Source:     problems/line.yaml
@@ -44,7 +46,7 @@ N_INPUTS = 1
 N_REGIONS = 3
 TIEBREAK = 'first-region'
 TOL = 1e-08
-SEARCH = 'vectorized'
+SEARCH = 'tree'
 SOURCE_SHA256 = '0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef'
 EMPC_VERSION = '0.1.0'
 
@@ -104,6 +106,23 @@ _G = np.array([
 ], dtype=np.float64).reshape((3, 1))
 _G.flags.writeable = False
 
+_array = np.array
+
+_FL = _F.tolist()
+_GL = _G.tolist()
+
+
+def _law(i, theta):
+    """u = _F[i] @ theta + _G[i], summed left to right (the same float operations as the tree's code)."""
+    t = theta.tolist()
+    out = []
+    for row, g in zip(_FL[i], _GL[i]):
+        acc = row[0] * t[0]
+        for j in range(1, N_PARAMETERS):
+            acc = acc + row[j] * t[j]
+        out.append(acc + g)
+    return _array(out, dtype=np.float64)
+
 
 def _as_theta(x):
     """x as a 1-D float64 array of length N_PARAMETERS (ValueError otherwise)."""
@@ -117,7 +136,7 @@ def _as_theta(x):
     return theta
 
 
-def line(x, *, tol=TOL):
+def _vectorized(x, *, tol=TOL):
     """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
 
     x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
@@ -129,4 +148,34 @@ def line(x, *, tol=TOL):
     if hits.size == 0:
         return np.full(N_INPUTS, np.nan)
     i = hits[0]
-    return _F[i] @ theta + _G[i]
+    return _law(i, theta)
+
+
+def line(x, *, tol=TOL):
+    """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
+
+    x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
+    1-D or column (p x 1) array. Returns all NaN when no region contains x.
+    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    A tol other than TOL uses the vectorized search.
+    """
+    if tol != TOL:
+        return _vectorized(x, tol=tol)
+    if type(x) is list or type(x) is tuple:
+        try:
+            t0, = map(float, x)
+        except (TypeError, ValueError):
+            t0, = _as_theta(x).tolist()
+    else:
+        t0, = _as_theta(x).tolist()
+    if not (-2.000001 <= t0 <= 2.000001):
+        return np.full(N_INPUTS, np.nan)
+    if t0 <= -1.0:
+        if -t0 - 2.0 <= TOL:
+            return _array((0.0*t0 + 1.0,))
+        return _vectorized((t0,))
+    if t0 <= 1.0:
+        return _array((-t0 + 0.0,))
+    if t0 - 2.0 <= TOL:
+        return _array((0.0*t0 - 1.0,))
+    return _vectorized((t0,))

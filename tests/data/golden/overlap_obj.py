@@ -18,7 +18,9 @@ Inputs u, in this order:
     u[1]  u2
 
 Tiebreak:   obj
-Search:     vectorized (all regions' inequalities in one matrix product)
+Search:     tree (a binary search tree over hyperplanes built at export)
+            0 nodes 1 leaves depth 0 2 distinct laws
+            straight-line code
 Tolerance:  1e-08
 Regions:    2
 Source:     overlap.yaml
@@ -47,7 +49,7 @@ N_INPUTS = 2
 N_REGIONS = 2
 TIEBREAK = 'obj'
 TOL = 1e-08
-SEARCH = 'vectorized'
+SEARCH = 'tree'
 SOURCE_SHA256 = '0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef'
 EMPC_VERSION = '0.1.0'
 
@@ -131,6 +133,23 @@ _BETA = np.array([
 ], dtype=np.float64).reshape((2,))
 _BETA.flags.writeable = False
 
+_array = np.array
+
+_FL = _F.tolist()
+_GL = _G.tolist()
+
+
+def _law(i, theta):
+    """u = _F[i] @ theta + _G[i], summed left to right (the same float operations as the tree's code)."""
+    t = theta.tolist()
+    out = []
+    for row, g in zip(_FL[i], _GL[i]):
+        acc = row[0] * t[0]
+        for j in range(1, N_PARAMETERS):
+            acc = acc + row[j] * t[j]
+        out.append(acc + g)
+    return _array(out, dtype=np.float64)
+
 
 def _as_theta(x):
     """x as a 1-D float64 array of length N_PARAMETERS (ValueError otherwise)."""
@@ -144,7 +163,7 @@ def _as_theta(x):
     return theta
 
 
-def overlap(x, *, tol=TOL):
+def _vectorized(x, *, tol=TOL):
     """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
 
     x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
@@ -159,4 +178,48 @@ def overlap(x, *, tol=TOL):
     if hits.size > 1:
         costs = [theta @ _GAMMA[j] @ theta + _ALPHA[j] @ theta + _BETA[j] for j in hits]
         i = hits[int(np.argmin(costs))]
-    return _F[i] @ theta + _G[i]
+    return _law(i, theta)
+
+# _IN[i](t0, ...) - region i contains x (within TOL), None for regions the tree never tests.
+_IN = (
+    lambda t0, t1: t0 - 0.5 <= TOL and -t0 - 1.0 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL,  # region 0
+    lambda t0, t1: t0 - 1.0 <= TOL and -t0 - 0.5 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL,  # region 1
+)
+
+
+def overlap(x, *, tol=TOL):
+    """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
+
+    x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
+    1-D or column (p x 1) array. Returns all NaN when no region contains x.
+    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    A tol other than TOL uses the vectorized search.
+    """
+    if tol != TOL:
+        return _vectorized(x, tol=tol)
+    if type(x) is list or type(x) is tuple:
+        try:
+            t0, t1 = map(float, x)
+        except (TypeError, ValueError):
+            t0, t1 = _as_theta(x).tolist()
+    else:
+        t0, t1 = _as_theta(x).tolist()
+    if not (-1.000001 <= t0 <= 1.000001 and -1.000001 <= t1 <= 0.8000010000000001):
+        return np.full(N_INPUTS, np.nan)
+    k = -1
+    c = 0.0
+    if _IN[0](t0, t1):
+        cn = 0.0*t0 + 0.0*t1 + 0.0 + 1.0*t0*t0 + 1.0*t1*t1
+        if k < 0 or cn < c:
+            k = 0
+            c = cn
+    if _IN[1](t0, t1):
+        cn = -t0 + 0.0*t1 + 0.0 + 1.0*t0*t0 - 0.125*t0*t1 - 0.125*t1*t0 + 1.0*t1*t1
+        if k < 0 or cn < c:
+            k = 1
+            c = cn
+    if k == 0:
+        return _array((t0 + 0.0*t1 + 0.0, 0.0*t0 + t1 + 0.0))
+    if k == 1:
+        return _array((-t0 + 0.5*t1 + 0.25, 0.0*t0 + 2.0*t1 + 1.0))
+    return _vectorized((t0, t1))
