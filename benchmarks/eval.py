@@ -2,7 +2,7 @@
 
 Usage (after ``.venv/bin/empc solve problems/drone.yaml problems/flappy.yaml``)::
 
-    .venv/bin/python benchmarks/eval.py [--out out] [--thetas 200] [--tiebreak obj] [NAME ...]
+    .venv/bin/python benchmarks/eval.py [--out out] [--thetas 200] [--tiebreak obj] [--float] [NAME ...]
 
 For every partition ``out/<NAME>.partition.npz`` (default: drone and flappy)
 and every search strategy the ``python`` exporter offers, the evaluator is
@@ -18,13 +18,24 @@ the median of several timed batches; it reports, over the θ:
   the call time depends on where θ is (the paper's real-time concern);
 * ``nan``: the median per-call time at θ outside every region.
 
+The ``c`` exporter's evaluator (``empc export --target c``) gets two rows per
+problem when a C compiler (``cc`` or ``gcc``) is on PATH: ``c (ctypes)``, the
+per-call time from Python through ctypes (θ passed as a prebuilt C array), with
+the same statistics; and ``c (in C)``, timed inside C by a small driver
+``main()`` compiled with ``-O2`` that calls the function over the same array of θ
+in a loop (the best of 7 runs; ``median`` is then the mean over the θ, ``p99``
+and ``max/min`` are not measured). ``--float`` times the single-precision export.
+
 Timing belongs here, not in the tests; the machine's load moves the figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import importlib.util
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -37,7 +48,93 @@ sys.path.insert(0, str(ROOT))
 
 from empc_cli.partition import Partition  # noqa: E402
 from empc_cli.plugin_api import ExportOptions  # noqa: E402
+from empc_exporter_c import exporter as c_exporter  # noqa: E402
 from empc_exporter_python import SEARCHES, exporter  # noqa: E402
+
+_DRIVER = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "{fn}.h"
+
+/* {fn}_driver FILE REPS: ns per call of {fn}() over the theta in FILE (raw {real}s), best of 7 runs. */
+int main(int argc, char **argv)
+{{
+    FILE *f;
+    long size;
+    int n, r, i, k;
+    {real} *theta, u[{up}_NU];
+    double best = 1e300, sink = 0.0;
+    if (argc != 3 || (f = fopen(argv[1], "rb")) == NULL) return 2;
+    fseek(f, 0, SEEK_END);
+    size = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    n = (int)(size / (long)(sizeof({real}) * {up}_NP));
+    theta = malloc(sizeof({real}) * {up}_NP * (size_t)(n > 0 ? n : 1));
+    if (theta == NULL || n < 1 || fread(theta, sizeof({real}) * {up}_NP, (size_t)n, f) != (size_t)n) return 2;
+    fclose(f);
+    for (k = 0; k < 7; ++k) {{
+        struct timespec a, b;
+        double ns;
+        clock_gettime(CLOCK_MONOTONIC, &a);
+        for (r = 0; r < atoi(argv[2]); ++r) {{
+            for (i = 0; i < n; ++i) {{
+                sink += {fn}(theta + {up}_NP * i, u);
+                sink += u[0];
+            }}
+        }}
+        clock_gettime(CLOCK_MONOTONIC, &b);
+        ns = ((double)(b.tv_sec - a.tv_sec) * 1e9 + (double)(b.tv_nsec - a.tv_nsec)) / ((double)atoi(argv[2]) * n);
+        if (ns < best) best = ns;
+    }}
+    printf("%.3f %g\n", best, sink);
+    free(theta);
+    return 0;
+}}
+"""
+
+
+def c_rows(P, name, tiebreak, thetas, nans, d: Path, single: bool, batch: int, repeats: int) -> list:
+    """Rows for the C evaluator: through ctypes, and timed inside C (empty without a C compiler)."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        print("no C compiler (cc or gcc) on PATH: C evaluator not timed", file=sys.stderr)
+        return []
+    d.mkdir()
+    real = "float" if single else "double"
+    extra = {"precision": "float"} if single else {}
+    files = c_exporter.export(P, ExportOptions(name=name, tiebreak=tiebreak, extra=extra))
+    for rel, data in files.items():
+        (d / rel).write_bytes(data)
+    fn = next(rel[:-2] for rel in files if rel.endswith(".h"))
+    (d / "driver.c").write_text(_DRIVER.format(fn=fn, up=fn.upper(), real=real))
+    subprocess.run([cc, "-std=c99", "-O2", "-shared", "-fPIC", "-o", str(d / "law.so"), str(d / f"{fn}.c")],
+                   check=True)
+    subprocess.run([cc, "-std=c99", "-O2", "-o", str(d / "driver"), str(d / "driver.c"), str(d / f"{fn}.c")],
+                   check=True)
+    ctype = ctypes.c_float if single else ctypes.c_double
+    law = getattr(ctypes.CDLL(str(d / "law.so")), fn)
+    law.restype = ctypes.c_int
+    law.argtypes = [ctypes.POINTER(ctype), ctypes.POINTER(ctype)]
+    u = (ctype * P.n_u)()
+
+    def via_ctypes(points):
+        arrays = [(ctype * P.n_theta)(*t) for t in points]
+        return per_theta(lambda th: law(th, u), arrays, batch, repeats)
+
+    def in_c(points):
+        path = d / "theta.bin"
+        np.asarray(points, dtype=np.float32 if single else np.float64).tofile(path)
+        out = subprocess.run([str(d / "driver"), str(path), "2000"], capture_output=True, text=True, check=True)
+        return float(out.stdout.split()[0]) * 1e-9
+
+    t = via_ctypes(thetas)
+    tn = via_ctypes(nans) if nans else np.array([np.nan])
+    label = f"c{' float' if single else ''}"
+    return [(name, P.n_regions, f"{label} (ctypes)", np.median(t), np.percentile(t, 99), t.max() / t.min(),
+             np.median(tn)),
+            (name, P.n_regions, f"{label} (in C)", in_c(thetas), np.nan, np.nan, in_c(nans) if nans else np.nan)]
 
 
 def _load(path: Path, name: str):
@@ -71,6 +168,7 @@ def main(argv=None) -> int:
     ap.add_argument("--tiebreak", default="obj", choices=("first-region", "obj"))
     ap.add_argument("--batch", type=int, default=20)
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--float", dest="single", action="store_true", help="time the C evaluator in single precision")
     args = ap.parse_args(argv)
 
     rows = []
@@ -97,11 +195,17 @@ def main(argv=None) -> int:
                 tn = per_theta(fn, nans, args.batch, args.repeats) if outside else np.array([np.nan])
                 rows.append((name, P.n_regions, search, np.median(t), np.percentile(t, 99), t.max() / t.min(),
                              np.median(tn)))
+            rows += c_rows(P, name, args.tiebreak, thetas, nans, Path(tmp) / f"{name}_c", args.single,
+                           args.batch, args.repeats)
     print(f"tiebreak {args.tiebreak}; θ as a list; {args.thetas} θ inside the domain, per-θ median of "
           f"{args.repeats} batches of {args.batch} calls")
-    print(f"{'problem':<10}{'regions':>8}  {'search':<12}{'median µs':>10}{'p99 µs':>10}{'max/min':>9}{'nan µs':>9}")
+    print(f"{'problem':<10}{'regions':>8}  {'evaluator':<20}{'median µs':>10}{'p99 µs':>10}{'max/min':>9}"
+          f"{'nan µs':>9}")
     for name, M, search, med, p99, ratio, nan in rows:
-        print(f"{name:<10}{M:>8}  {search:<12}{med * 1e6:>10.2f}{p99 * 1e6:>10.2f}{ratio:>9.2f}{nan * 1e6:>9.2f}")
+        cells = [f"{x:>10.3f}" if np.isfinite(x) else f"{'-':>10}" for x in (med * 1e6, p99 * 1e6)]
+        ratio_txt = f"{ratio:>9.2f}" if np.isfinite(ratio) else f"{'-':>9}"
+        nan_txt = f"{nan * 1e6:>9.3f}" if np.isfinite(nan) else f"{'-':>9}"
+        print(f"{name:<10}{M:>8}  {search:<20}{cells[0]}{cells[1]}{ratio_txt}{nan_txt}")
     return 0
 
 

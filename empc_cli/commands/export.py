@@ -10,7 +10,7 @@ import typer
 from .common import DebugOpt, JsonOpt, OutOpt, QuietOpt, console, emit_json, fail, guarded
 
 TIEBREAKS = ("first-region", "obj")
-SEARCHES = ("sequential", "vectorized")
+SEARCHES = ("sequential", "vectorized", "tree")
 
 
 def export(
@@ -22,15 +22,20 @@ def export(
     tol: float = typer.Option(1e-8, "--tol", help="Containment tolerance of the generated evaluator."),
     search: Optional[str] = typer.Option(
         None, "--search",
-        help="Point location in the generated evaluator: sequential (the paper's loop over regions) or "
-             "vectorized (one matrix product); default: the exporter's fastest (vectorized).",
+        help="Point location in the generated evaluator: sequential (the paper's loop over regions), "
+             "vectorized (one matrix product) or tree (a binary search tree over hyperplanes); "
+             "default: the exporter's fastest (python: tree; c: a sequential scan).",
         show_default=False),
+    single: bool = typer.Option(
+        False, "--float",
+        help="Single precision (float tables, theta, u and arithmetic) for exporters that offer it (--target c); "
+             "default: double."),
     out: Path = OutOpt,
     debug: bool = DebugOpt,
     quiet: bool = QuietOpt,
     json_out: bool = JsonOpt,
 ) -> None:
-    """Write a standalone evaluator for each partition (out/<name>.py for the python target)."""
+    """Write a standalone evaluator for each partition (out/<name>.py for the python target, out/<name>.h and .c for c)."""
     from ..api import PARTITION_SUFFIX, render_export
     from ..fileio import atomic_write_many
     from ._resolve import partition_for
@@ -46,11 +51,16 @@ def export(
             sources = sorted(Path(out).glob(f"*{PARTITION_SUFFIX}"))
             if not sources:
                 fail(f"{out}: no partitions to export; run `empc solve PROBLEM` first")
+        extra = {}
+        if search:
+            extra["search"] = search
+        if single:
+            extra["precision"] = "float"
         partitions = [partition_for(s, out, quiet=quiet or json_out) for s in sources]
         staged = {}
         for partition in partitions:
             for rel, data in render_export(partition, target, tiebreak=tiebreak, tolerance=tol,
-                                           extra={"search": search} if search else None).items():
+                                           extra=extra or None).items():
                 staged[Path(out) / rel] = data
         written = atomic_write_many(dict(sorted(staged.items())))
         if json_out:

@@ -1,4 +1,4 @@
-"""``empc simulate``: play a closed-loop scenario (e.g. Flappy Bird) with the exported law."""
+"""``empc simulate``: play a closed-loop scenario (e.g. Flappy Bird, the drone yaw loop) with the exported law."""
 
 from __future__ import annotations
 
@@ -49,8 +49,12 @@ def simulate(
     max_frames: Optional[int] = typer.Option(None, "--max-frames", min=1,
                                              help="Safety cap on frames per game (scenario default if unset).",
                                              show_default=False),
+    duration: Optional[float] = typer.Option(None, "--duration", min=0.001,
+                                             help="Simulated seconds, for scenarios with a time axis (drone; "
+                                                  "scenario default if unset).", show_default=False),
     render: Optional[Path] = typer.Option(None, "--render",
-                                          help="Write frames of the first game: an animated .gif or a .png strip.",
+                                          help="Write a picture of the run: flappy, frames of the first game "
+                                               "(an animated .gif or a .png strip); drone, a .png figure.",
                                           show_default=False),
     window: bool = typer.Option(False, "--window", help="Play in a real window at 30 fps (needs pygame)."),
     scenario: Optional[str] = typer.Option(None, "--scenario",
@@ -62,7 +66,10 @@ def simulate(
     quiet: bool = QuietOpt,
     json_out: bool = JsonOpt,
 ) -> None:
-    """Play the scenario with the exported evaluator out/<name>.py; print each score, the average and the best.
+    """Play the scenario with the exported evaluator out/<name>.py and print its results.
+
+    flappy: each game's score, the average and the best; drone: tracking RMS,
+    constraint violations, NaN steps and law evaluation time.
 
     Exit 2 when out/<name>.py is missing or stale (its SOURCE_SHA256 differs from the problem's).
     """
@@ -85,17 +92,19 @@ def simulate(
                  f"(accepts: {', '.join(sorted(plugin.capabilities.problems))})")
         law = exported_law(problem, out)
         options = {"games": games, "seed": seed, "max_pipes": max_pipes, "max_frames": max_frames,
-                   "render": str(render) if render is not None else None, "window": window, "progress": None}
+                   "duration": duration, "render": str(render) if render is not None else None, "window": window,
+                   "progress": None}
         if quiet or json_out:
             result = plugin.run(problem, law, options)
         else:
             with Progress(TextColumn(f"[bold]{name}[/]"), BarColumn(), MofNCompleteColumn(),
-                          TextColumn("game score {task.fields[score]:>6}"), TimeElapsedColumn(),
+                          TextColumn("{task.fields[detail]}"), TimeElapsedColumn(),
                           console=console, transient=True) as bar:
-                task = bar.add_task("games", total=games, score=0)
+                task = bar.add_task("games", total=games, detail="game score      0")
 
-                def progress(done: int, total: int, score: int) -> None:
-                    bar.update(task, completed=done, total=total, score=score)
+                def progress(done: int, total: int, score: Optional[int] = None) -> None:
+                    detail = f"game score {score:>6}" if score is not None else ""
+                    bar.update(task, completed=done, total=total, detail=detail)
 
                 options["progress"] = progress
                 result = plugin.run(problem, law, options)
@@ -106,6 +115,9 @@ def simulate(
 
 
 def _render(name: str, result: dict) -> None:
+    if isinstance(result.get("summary"), dict):
+        _render_summary(name, result)
+        return
     table = Table(title=f"empc simulate — {name}")
     table.add_column("game", justify="right")
     table.add_column("seed", justify="right")
@@ -118,5 +130,17 @@ def _render(name: str, result: dict) -> None:
     stdout.print(table)
     stdout.print(f"average {result['average']:.1f}   best {result['best']}   frames {result['frames']}   "
                  f"NaN frames {result['nan_frames']}   law median {result['eval_us_median']:.1f} µs/frame")
+    if result.get("render"):
+        stdout.print(f"wrote {result['render']}")
+
+
+def _render_summary(name: str, result: dict) -> None:
+    """A scenario that returns a ``summary`` mapping (label → value) gets it as a two-column table."""
+    table = Table(title=f"empc simulate — {name}")
+    table.add_column("quantity")
+    table.add_column("value", style="bold")
+    for label, value in result["summary"].items():
+        table.add_row(str(label), str(value))
+    stdout.print(table)
     if result.get("render"):
         stdout.print(f"wrote {result['render']}")
