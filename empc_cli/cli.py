@@ -10,9 +10,11 @@ import sys
 
 import typer
 
+from .commands import check_export as _check_export
 from .commands import export as _export
 from .commands import info as _info
 from .commands import plugins as _plugins
+from .commands import schema as _schema
 from .commands import simulate as _simulate
 from .commands import solve as _solve
 from .commands import verify as _verify
@@ -32,6 +34,8 @@ app.command("verify")(_verify.verify)
 app.command("plugins")(_plugins.plugins)
 app.command("info")(_info.info)
 app.command("simulate")(_simulate.simulate)
+app.command("check-export")(_check_export.check_export)
+app.command("schema")(_schema.schema)
 
 
 @app.callback()

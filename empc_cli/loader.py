@@ -118,6 +118,7 @@ MAX_HORIZON = 200
 RESERVED_CONSTANTS = frozenset({"pi", "e", "inf", "N", "free", "lqr", "none"})
 
 _TOP_KEYS = ("name", "description", "constants", "model", "constraints", "objective", "horizon", "parameters")
+_TOP_REQUIRED = ("model", "horizon", "objective", "parameters")
 
 
 # ---------------------------------------------------------------------------
@@ -206,7 +207,7 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
     if not isinstance(data, Mapping):
         raise ctx.err((), f"expected a mapping at the top level (model:, objective:, horizon:, parameters:), got {_describe(data)}")
     _mapping(ctx, data, ())
-    _check_keys(ctx, data, (), _TOP_KEYS, ("model", "horizon", "objective", "parameters"))
+    _check_keys(ctx, data, (), _TOP_KEYS, _TOP_REQUIRED)
 
     name = _default_name(ctx.file) if data.get("name") is None else _name(ctx, data["name"], ("name",))
     description = data.get("description")

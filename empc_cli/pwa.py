@@ -49,9 +49,11 @@ MAX_LPS = 5_000  # budget per check (overlaps: slices × pairs; coverage: set-di
 CHEBYSHEV_TOL = 1e-9
 
 _MODE_KEYS = ("name", "A", "B", "f", "C", "D", "domain")
+_MODE_REQUIRED = ("A", "B", "domain")
 _DOMAIN_KEYS = ("states", "inputs", "polytopes")
 _DOMAIN_BOUND_KEYS = ("min", "max")
 _DOMAIN_POLY_KEYS = ("states", "inputs", "rhs")
+_DOMAIN_POLY_REQUIRED = ("rhs",)
 
 
 # ---------------------------------------------------------------------------
@@ -72,7 +74,7 @@ def _modes(ctx, raw, path):
     for i, item in enumerate(items):
         p = path + (i,)
         m = _mapping(ctx, item, p)
-        _check_keys(ctx, m, p, _MODE_KEYS, ("A", "B", "domain"))
+        _check_keys(ctx, m, p, _MODE_KEYS, _MODE_REQUIRED)
         name = f"mode{i + 1}" if m.get("name") is None else _name(ctx, m["name"], p + ("name",))
         if name in names:
             raise ctx.err(p + ("name",), f"duplicate mode name {name!r}")
@@ -145,7 +147,7 @@ def _domain(ctx, raw, path, nx, nu):
 
 def _domain_polytope(ctx, raw, path, nx, nu):
     m = _mapping(ctx, raw, path)
-    _check_keys(ctx, m, path, _DOMAIN_POLY_KEYS, ("rhs",))
+    _check_keys(ctx, m, path, _DOMAIN_POLY_KEYS, _DOMAIN_POLY_REQUIRED)
     Ex, Eu, e = _polytope_rows(ctx, m, path, nx, nu, "Ex x + Eu u ≤ rhs")
     return np.hstack([Ex, Eu]), e
 

@@ -51,17 +51,23 @@ from .schema import (
 UNIT_RE = re.compile(r"[^\"'\\\x00-\x1f\x7f]{0,40}\Z")
 
 _MODEL_KEYS = ("sampling_time", "A", "B", "C", "D", "f", "modes", "states", "inputs", "outputs")
+_MODEL_LTI_REQUIRED = ("A", "B")  # without modes
 _CONSTRAINT_KEYS = ("states", "inputs", "outputs", "delta_u", "polytopes")
 _BOUND_KEYS = ("min", "max", "steps")
 _POLY_KEYS = ("states", "inputs", "rhs", "steps")
+_POLY_REQUIRED = ("rhs",)
 _OBJECTIVE_KEYS = ("norm", "states", "outputs", "inputs", "delta_u", "terminal")
 _PENALTY_KEYS = ("weight", "reference", "steps")
 _DU_PENALTY_KEYS = ("weight", "steps")
+_PENALTY_REQUIRED = ("weight",)
 _TERMINAL_KEYS = ("weight",)
+_TERMINAL_REQUIRED = ("weight",)
 _SIGNAL_ITEM_KEYS = ("name", "unit")
 _INPUT_ITEM_KEYS = ("name", "type", "unit")
+_ITEM_REQUIRED = ("name",)
 INPUT_KINDS = ("continuous", "binary", "integer")
 _PARAM_BOUND_KEYS = ("min", "max")
+_PARAM_BOUND_REQUIRED = ("min", "max")
 
 
 def _signal_names(ctx, raw, path, n, default, with_kinds=False):
@@ -84,7 +90,7 @@ def _signal_names(ctx, raw, path, n, default, with_kinds=False):
         kind = "continuous"
         if isinstance(item, Mapping):
             _mapping(ctx, item, p)
-            _check_keys(ctx, item, p, _INPUT_ITEM_KEYS if with_kinds else _SIGNAL_ITEM_KEYS, ("name",))
+            _check_keys(ctx, item, p, _INPUT_ITEM_KEYS if with_kinds else _SIGNAL_ITEM_KEYS, _ITEM_REQUIRED)
             nm = _name(ctx, item["name"], p + ("name",))
             if item.get("unit") is not None:
                 unit = item["unit"]
@@ -111,7 +117,7 @@ def _model(ctx, raw):
     path = ("model",)
     m = _mapping(ctx, raw, path)
     pwa = m.get("modes") is not None
-    _check_keys(ctx, m, path, _MODEL_KEYS, () if pwa else ("A", "B"))
+    _check_keys(ctx, m, path, _MODEL_KEYS, () if pwa else _MODEL_LTI_REQUIRED)
     Ts = None
     if m.get("sampling_time") is not None:
         Ts = _number(ctx, m["sampling_time"], path + ("sampling_time",))
@@ -225,7 +231,7 @@ def _polytope_rows(ctx, m, path, nx, nu, what="Ex x_k + Eu u_k ≤ rhs"):
 
 def _polytope(ctx, raw, path, nx, nu) -> Polytope:
     m = _mapping(ctx, raw, path)
-    _check_keys(ctx, m, path, _POLY_KEYS, ("rhs",))
+    _check_keys(ctx, m, path, _POLY_KEYS, _POLY_REQUIRED)
     Ex, Eu, e = _polytope_rows(ctx, m, path, nx, nu)
     N = ctx.N
     hi, label = (N, "N") if not np.any(Eu) else (N - 1, "N-1")
@@ -241,7 +247,7 @@ def _penalty(ctx, raw, path, n, hi, hi_label, allow_reference=True, norm=2, keep
     m×n matrix, no definiteness (the flag is False).
     """
     m = _mapping(ctx, raw, path)
-    _check_keys(ctx, m, path, _PENALTY_KEYS if allow_reference else _DU_PENALTY_KEYS, ("weight",))
+    _check_keys(ctx, m, path, _PENALTY_KEYS if allow_reference else _DU_PENALTY_KEYS, _PENALTY_REQUIRED)
     if norm == 2:
         W, pd = _weight(ctx, m["weight"], path + ("weight",), n)
         if keep is not None:
@@ -380,7 +386,7 @@ def _terminal(ctx, m, path, model, pens, delta_u_form, norm=2):
         return freeze(np.ascontiguousarray(P)), "lqr"
     if isinstance(v, Mapping):
         mm = _mapping(ctx, v, path)
-        _check_keys(ctx, mm, path, _TERMINAL_KEYS, ("weight",))
+        _check_keys(ctx, mm, path, _TERMINAL_KEYS, _TERMINAL_REQUIRED)
         if norm != 2:
             P = _linear_weight(ctx, mm["weight"], path + ("weight",), nx)
         else:
@@ -450,7 +456,7 @@ def _parameters(ctx, raw, model, units, objective, delta_u_form):
         v = _as_list(m[name])
         if isinstance(v, Mapping):
             _mapping(ctx, v, p)
-            _check_keys(ctx, v, p, _PARAM_BOUND_KEYS, _PARAM_BOUND_KEYS)
+            _check_keys(ctx, v, p, _PARAM_BOUND_KEYS, _PARAM_BOUND_REQUIRED)
             lo = _number(ctx, v["min"], p + ("min",), allow_inf=True)
             hi = _number(ctx, v["max"], p + ("max",), allow_inf=True)
         elif _is_seq(v) and len(v) == 2:

@@ -16,6 +16,7 @@ Errors are raised as :class:`~empc_cli.errors.ProblemFileError`. Building a
 from __future__ import annotations
 
 import os
+import re
 
 import yaml
 
@@ -24,6 +25,10 @@ from .schema import _Ctx, _render_path, _short
 
 MAX_FILE_BYTES = 1_000_000
 MAX_DEPTH = 64
+
+#: The top-level keys that make a YAML file an empc problem (see :func:`looks_like_problem`).
+PROBLEM_MARKER_KEYS = ("model", "horizon", "parameters")
+_TOP_KEY_RE = re.compile(r"""^(?:"|')?([A-Za-z_]\w*)(?:"|')?[ \t]*:(?:[ \t]|$)""", re.M)
 
 
 def read_source(file: str) -> tuple[bytes, str]:
@@ -53,6 +58,35 @@ def read_source(file: str) -> tuple[bytes, str]:
             file, "", f"not valid UTF-8 (byte 0x{data[exc.start]:02x} at offset {exc.start})", line
         ) from None
     return data, text
+
+
+def looks_like_problem(file) -> bool:
+    """Whether the YAML file ``file`` is meant as an empc problem: its top level has ``model``,
+    ``horizon`` and ``parameters`` (:data:`PROBLEM_MARKER_KEYS`).
+
+    Cheap and forgiving, for tools handed every YAML file of a repository (the
+    pre-commit hooks): block-style keys are found by a line scan, so a problem
+    with a syntax error elsewhere is still recognised (and then reported by the
+    loader); a flow-style top level (``{model: ...}``) is parsed. A file that
+    cannot be read counts as a problem, so that the loader reports why.
+    """
+    try:
+        with open(file, "rb") as fh:
+            text = fh.read(MAX_FILE_BYTES + 1).decode("utf-8", "replace")
+    except OSError:
+        return True
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    found = set(_TOP_KEY_RE.findall(text))
+    if all(k in found for k in PROBLEM_MARKER_KEYS):
+        return True
+    if "{" not in text:
+        return False
+    try:
+        data = yaml.safe_load(text)
+    except (yaml.YAMLError, RecursionError, ValueError):
+        return False
+    return isinstance(data, dict) and all(k in data for k in PROBLEM_MARKER_KEYS)
 
 
 # ---------------------------------------------------------------------------

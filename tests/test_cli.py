@@ -10,7 +10,8 @@ from conftest import snapshot
 
 
 def test_help_everywhere(cli):
-    for cmd in ([], ["solve"], ["export"], ["verify"], ["plugins"], ["info"], ["simulate"]):
+    for cmd in ([], ["solve"], ["export"], ["verify"], ["plugins"], ["info"], ["simulate"],
+                ["check-export"], ["schema"]):
         res = cli(*cmd, "--help")
         assert res.exit_code == 0, res.output
         assert "Usage" in res.output

@@ -12,6 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedCo
 from rich.table import Table
 
 from .common import DebugOpt, JsonOpt, OutOpt, QuietOpt, console, emit_json, fail, guarded, stdout
+from .check_export import SkipOpt, split_problems
 
 
 def _check_export(problem, out_dir, report_stale: list):
@@ -38,6 +39,7 @@ def verify(
                                          show_default=False),
     tiebreak: Optional[str] = typer.Option(None, "--tiebreak", help="Tiebreak of the in-memory law; default: the export's."),
     atol: float = typer.Option(1e-6, "--atol", help="Absolute tolerance on u0."),
+    skip_non_problems: bool = SkipOpt,
     out: Path = OutOpt,
     debug: bool = DebugOpt,
     quiet: bool = QuietOpt,
@@ -55,6 +57,11 @@ def verify(
     with guarded(debug):
         if tiebreak is not None and tiebreak not in ("first-region", "obj"):
             fail(f"--tiebreak: must be first-region or obj, got {tiebreak!r}")
+        problems = split_problems(problems, skip_non_problems, quiet or json_out)
+        if not problems:  # only non-problem YAML was passed (a pre-commit hook on other files)
+            if json_out:
+                emit_json([])
+            return
         registry = default_registry()
         loaded = [load_problem(p) for p in problems]
         reports = []
