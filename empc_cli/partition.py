@@ -290,6 +290,34 @@ class Partition:
         )
 
 
+
+def region_arrays(partition: "Partition", who: str = "exporter") -> list:
+    """Validated float64 arrays ``(H, h, F, g, gamma, alpha, beta)`` of every region, for exporters.
+
+    A region with no rows gets ``H`` of shape (0, p). A wrong shape raises
+    ``ValueError`` naming ``who``, the region and the array.
+    """
+    p, nu = partition.n_theta, partition.n_u
+    out = []
+    for i, r in enumerate(partition.regions):
+        H = np.asarray(r.H, dtype=float)
+        h = np.asarray(r.h, dtype=float)
+        if H.size == 0 and h.size == 0:
+            H, h = H.reshape(0, p), h.reshape(0)
+        F = np.asarray(r.F, dtype=float)
+        g = np.asarray(r.g, dtype=float)
+        gamma = np.asarray(r.gamma, dtype=float)
+        alpha = np.asarray(r.alpha, dtype=float)
+        beta = float(r.beta)
+        checks = (("H", H, (h.shape[0] if h.ndim == 1 else -1, p)), ("h", h, (H.shape[0],)), ("F", F, (nu, p)),
+                  ("g", g, (nu,)), ("gamma", gamma, (p, p)), ("alpha", alpha, (p,)))
+        for label, arr, shape in checks:
+            if arr.shape != shape:
+                raise ValueError(f"{who}: region {i}: {label} has shape {arr.shape}, expected {shape} "
+                                 f"({p} parameters, {nu} inputs)")
+        out.append((H, h, F, g, gamma, alpha, beta))
+    return out
+
 def _sequences(regions) -> np.ndarray:
     lengths = {len(r.sequence) for r in regions}
     if len(lengths) > 1:

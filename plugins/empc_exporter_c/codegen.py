@@ -55,6 +55,7 @@ import numpy as np
 
 from empc_cli import __version__ as EMPC_GENERATOR_VERSION
 from empc_cli.errors import PluginError
+from empc_cli.partition import region_arrays
 
 TIEBREAKS = ("first-region", "obj")
 #: Accepted for symmetry with the ``python`` exporter; in C both are the same scan.
@@ -156,30 +157,6 @@ class _Numbers:
             return "INFINITY" if x > 0 else "-INFINITY"
         text = repr(x)
         return text + "f" if self.single else text
-
-
-def _region_data(partition):
-    """Validated per-region arrays: H, h, F, g, gamma, alpha, beta (float64)."""
-    p, nu = partition.n_theta, partition.n_u
-    out = []
-    for i, r in enumerate(partition.regions):
-        H = np.asarray(r.H, dtype=float)
-        h = np.asarray(r.h, dtype=float)
-        if H.size == 0 and h.size == 0:
-            H, h = H.reshape(0, p), h.reshape(0)
-        F = np.asarray(r.F, dtype=float)
-        g = np.asarray(r.g, dtype=float)
-        gamma = np.asarray(r.gamma, dtype=float)
-        alpha = np.asarray(r.alpha, dtype=float)
-        beta = float(r.beta)
-        checks = (("H", H, (h.shape[0] if h.ndim == 1 else -1, p)), ("h", h, (H.shape[0],)), ("F", F, (nu, p)),
-                  ("g", g, (nu,)), ("gamma", gamma, (p, p)), ("alpha", alpha, (p,)))
-        for label, arr, shape in checks:
-            if arr.shape != shape:
-                raise ValueError(f"c exporter: region {i}: {label} has shape {arr.shape}, expected {shape} "
-                                 f"({p} parameters, {nu} inputs)")
-        out.append((H, h, F, g, gamma, alpha, beta))
-    return out
 
 
 def _row_order(H, h, lb, ub) -> list:
@@ -323,7 +300,7 @@ def render(partition, options) -> dict:
     if p == 0 or nu == 0:
         raise ValueError(f"c exporter: a C law needs at least one parameter and one input "
                          f"(got {p} parameters, {nu} inputs)")
-    data = _region_data(partition)
+    data = region_arrays(partition, "c exporter")
     M = len(data)
     obj = options.tiebreak == "obj"
     num = _Numbers(precision)

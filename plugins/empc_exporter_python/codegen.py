@@ -55,6 +55,7 @@ import textwrap
 import numpy as np
 
 from empc_cli import __version__ as EMPC_GENERATOR_VERSION
+from empc_cli.partition import region_arrays
 
 TIEBREAKS = ("first-region", "obj")
 
@@ -165,30 +166,6 @@ def _per_region(name: str, arrays, shape) -> str:
             block.append("    ],")
         blocks.append(block)
     return _array(name, blocks, shape)
-
-
-def _region_data(partition):
-    """Validated per-region arrays: H, h, F, g, gamma, alpha, beta (float64)."""
-    p, nu = partition.n_theta, partition.n_u
-    out = []
-    for i, r in enumerate(partition.regions):
-        H = np.asarray(r.H, dtype=float)
-        h = np.asarray(r.h, dtype=float)
-        F = np.asarray(r.F, dtype=float)
-        g = np.asarray(r.g, dtype=float)
-        gamma = np.asarray(r.gamma, dtype=float)
-        alpha = np.asarray(r.alpha, dtype=float)
-        beta = float(r.beta)
-        if H.size == 0 and h.size == 0:
-            H, h = H.reshape(0, p), h.reshape(0)
-        checks = (("H", H, (h.shape[0] if h.ndim == 1 else -1, p)), ("h", h, (H.shape[0],)), ("F", F, (nu, p)),
-                  ("g", g, (nu,)), ("gamma", gamma, (p, p)), ("alpha", alpha, (p,)))
-        for label, arr, shape in checks:
-            if arr.shape != shape:
-                raise ValueError(f"python exporter: region {i}: {label} has shape {arr.shape}, expected {shape} "
-                                 f"({p} parameters, {nu} inputs)")
-        out.append((H, h, F, g, gamma, alpha, beta))
-    return out
 
 
 def _docstring(partition, options, names, inputs, n_regions, search, note=()) -> str:
@@ -499,7 +476,7 @@ def render(partition, options) -> str:
     names = tuple(str(n) for n in partition.parameter_names)
     inputs = tuple(str(n) for n in partition.input_names)
     p, nu = len(names), len(inputs)
-    data = _region_data(partition)
+    data = region_arrays(partition, "python exporter")
     M = len(data)
     obj = options.tiebreak == "obj"
     extra = getattr(options, "extra", None) or {}
