@@ -18,10 +18,11 @@ the median of several timed batches; it reports, over the θ:
   the call time depends on where θ is (the paper's real-time concern);
 * ``nan``: the median per-call time at θ outside every region.
 
-The ``c`` exporter's evaluator (``empc export --target c``) gets two rows per
-problem when a C compiler (``cc`` or ``gcc``) is on PATH: ``c (ctypes)``, the
+The ``c`` exporter's evaluator (``empc export --target c``), with its
+``sequential`` and ``tree`` searches, gets two rows per search and problem
+when a C compiler (``cc`` or ``gcc``) is on PATH: ``c ... (ctypes)``, the
 per-call time from Python through ctypes (θ passed as a prebuilt C array), with
-the same statistics; and ``c (in C)``, timed inside C by a small driver
+the same statistics; and ``c ... (in C)``, timed inside C by a small driver
 ``main()`` compiled with ``-O2`` that calls the function over the same array of θ
 in a loop (the best of 7 runs; ``median`` is then the mean over the θ, ``p99``
 and ``max/min`` are not measured). ``--float`` times the single-precision export.
@@ -50,6 +51,8 @@ from empc_cli.partition import Partition  # noqa: E402
 from empc_cli.plugin_api import ExportOptions  # noqa: E402
 from empc_exporter_c import exporter as c_exporter  # noqa: E402
 from empc_exporter_python import SEARCHES, exporter  # noqa: E402
+
+C_SEARCHES = ("sequential", "tree")   # the c exporter's vectorized search is its sequential scan
 
 _DRIVER = r"""
 #define _POSIX_C_SOURCE 199309L
@@ -95,7 +98,7 @@ int main(int argc, char **argv)
 """
 
 
-def c_rows(P, name, tiebreak, thetas, nans, d: Path, single: bool, batch: int, repeats: int) -> list:
+def c_rows(P, name, tiebreak, thetas, nans, d: Path, single: bool, batch: int, repeats: int, search: str) -> list:
     """Rows for the C evaluator: through ctypes, and timed inside C (empty without a C compiler)."""
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
@@ -103,7 +106,7 @@ def c_rows(P, name, tiebreak, thetas, nans, d: Path, single: bool, batch: int, r
         return []
     d.mkdir()
     real = "float" if single else "double"
-    extra = {"precision": "float"} if single else {}
+    extra = {"precision": "float", "search": search} if single else {"search": search}
     files = c_exporter.export(P, ExportOptions(name=name, tiebreak=tiebreak, extra=extra))
     for rel, data in files.items():
         (d / rel).write_bytes(data)
@@ -131,7 +134,7 @@ def c_rows(P, name, tiebreak, thetas, nans, d: Path, single: bool, batch: int, r
 
     t = via_ctypes(thetas)
     tn = via_ctypes(nans) if nans else np.array([np.nan])
-    label = f"c{' float' if single else ''}"
+    label = f"c {search}{' float' if single else ''}"
     return [(name, P.n_regions, f"{label} (ctypes)", np.median(t), np.percentile(t, 99), t.max() / t.min(),
              np.median(tn)),
             (name, P.n_regions, f"{label} (in C)", in_c(thetas), np.nan, np.nan, in_c(nans) if nans else np.nan)]
@@ -195,8 +198,9 @@ def main(argv=None) -> int:
                 tn = per_theta(fn, nans, args.batch, args.repeats) if outside else np.array([np.nan])
                 rows.append((name, P.n_regions, search, np.median(t), np.percentile(t, 99), t.max() / t.min(),
                              np.median(tn)))
-            rows += c_rows(P, name, args.tiebreak, thetas, nans, Path(tmp) / f"{name}_c", args.single,
-                           args.batch, args.repeats)
+            for search in C_SEARCHES:
+                rows += c_rows(P, name, args.tiebreak, thetas, nans, Path(tmp) / f"{name}_c_{search}", args.single,
+                               args.batch, args.repeats, search)
     print(f"tiebreak {args.tiebreak}; θ as a list; {args.thetas} θ inside the domain, per-θ median of "
           f"{args.repeats} batches of {args.batch} calls")
     print(f"{'problem':<10}{'regions':>8}  {'evaluator':<20}{'median µs':>10}{'p99 µs':>10}{'max/min':>9}"

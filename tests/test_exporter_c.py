@@ -47,7 +47,8 @@ needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc or gcc) on P
 
 
 # ------------------------------------------------------------------ helpers
-def export(partition, name=None, tiebreak="obj", tol=1e-8, sha=SHA, precision=None, search=None) -> dict:
+def export(partition, name=None, tiebreak="obj", tol=1e-8, sha=SHA, precision=None, search="sequential") -> dict:
+    """The exported files; ``search`` defaults to the region scan here, whose region index Python reproduces."""
     name = partition.name if name is None else name
     extra = {}
     if precision:
@@ -314,6 +315,77 @@ def test_matches_python_small(tmp_path, build_partition, tiebreak):
     assert_agrees(P, law, points(P, 2000, seed=5), tiebreak)
 
 
+def assert_tree_agrees(partition, law: CLaw, thetas, tiebreak, tol=1e-8, rtol=1e-6):
+    """The tree gives the tiebreak's law (not necessarily the same region index: regions with one law
+    are one leaf), NaN exactly where Python does, and a returned index whose region contains θ."""
+    idx_c, u_c = law.batch(thetas)
+    idx_py, u_py = reference(partition, thetas, tiebreak, tol)
+    nan_c, nan_py = idx_c < 0, idx_py < 0
+    assert np.isnan(u_c[nan_c]).all() and not np.isnan(u_c[~nan_c]).any()
+    for j in np.flatnonzero(nan_c != nan_py):
+        assert explained(partition, thetas[j], idx_c[j], idx_py[j], tiebreak, tol), (
+            f"θ = {thetas[j].tolist()}: C region {idx_c[j]}, Python {idx_py[j]}")
+    both = ~nan_c & ~nan_py
+    scale = np.abs(u_py[both]).max(initial=1.0)
+    close = np.all(np.abs(u_c - u_py) <= rtol * scale, axis=1)
+    for j in np.flatnonzero(both & ~close):
+        assert explained(partition, thetas[j], idx_c[j], idx_py[j], tiebreak, tol), (
+            f"θ = {thetas[j].tolist()}: C law of region {idx_c[j]} differs from Python's region {idx_py[j]}")
+    for j in np.flatnonzero(~nan_c)[::7]:
+        r = partition.regions[idx_c[j]]
+        assert not len(r.h) or np.all(r.H @ thetas[j] - r.h <= tol + 1e-12 * (1 + np.abs(r.h))), j
+    assert (both & ~close).sum() <= 0.01 * len(thetas)
+    return idx_c
+
+
+@needs_cc
+@pytest.mark.parametrize("tiebreak", TIEBREAKS)
+@pytest.mark.parametrize("name", ["drone", "flappy"])
+def test_tree_matches_python(tmp_path, shipped, name, tiebreak):
+    P = shipped[name]
+    law = build(tmp_path, P, tiebreak=tiebreak, search="tree")
+    assert b"Search:     tree" in law.files[f"{P.name}.h"]
+    idx = assert_tree_agrees(P, law, points(P, 10_000, seed=11), tiebreak)
+    assert (idx >= 0).sum() > 2000 and (idx < 0).sum() > 1000
+
+
+@needs_cc
+@pytest.mark.parametrize("tiebreak", TIEBREAKS)
+@pytest.mark.parametrize("build_partition", [line_partition, overlap_partition, square_partition, random_partition])
+def test_tree_matches_python_small(tmp_path, build_partition, tiebreak):
+    P = build_partition()
+    for precision in ("double", "float"):
+        law = build(tmp_path, P, tiebreak=tiebreak, search="tree", precision=precision)
+        thetas = points(P, 2000, seed=6)
+        if precision == "double":
+            assert_tree_agrees(P, law, thetas, tiebreak)
+        else:
+            thetas = thetas.astype(np.float32).astype(float)
+            thetas = thetas[away_from_boundaries(P, thetas, tiebreak)]
+            idx_c, u_c = law.batch(thetas)
+            idx_py, u_py = reference(P, thetas, tiebreak)
+            np.testing.assert_array_equal(idx_c < 0, idx_py < 0)
+            inside = idx_py >= 0
+            np.testing.assert_allclose(u_c[inside], u_py[inside], rtol=1e-4,
+                                       atol=1e-4 * np.abs(u_py[inside]).max(initial=1))
+
+
+@needs_cc
+def test_tree_unavailable_falls_back_to_the_scan(tmp_path, monkeypatch):
+    import empc_cli.searchtree as searchtree
+
+    def refuse(*args, **kwargs):
+        raise searchtree.TreeUnavailable("too big for this test")
+
+    monkeypatch.setattr(searchtree, "build", refuse)
+    P = overlap_partition()
+    files = export(P, search="tree")
+    h = files["overlap.h"].decode()
+    assert "Search:     sequential" in h and "too big for this test" in h
+    assert files["overlap.c"] == export(P, search="sequential")["overlap.c"]
+    assert_agrees(P, CLaw(tmp_path, files, P), points(P, 500, seed=3), "obj")
+
+
 @needs_cc
 def test_obj_differs_from_first_region(tmp_path):
     P = overlap_partition()
@@ -374,7 +446,7 @@ def test_entry_point_and_core():
 
     P = overlap_partition()
     files = render_export(P, "c", tiebreak="obj", tolerance=1e-8)
-    assert files == export(P, sha="")
+    assert files == export(P, sha="", search="tree")          # the default search is the tree
     assert set(files) == {"overlap.h", "overlap.c"}
 
 
@@ -389,6 +461,15 @@ def test_deterministic(drone, flappy, tiebreak):
             assert a == export(P, tiebreak=tiebreak, precision=precision, search="vectorized")
     assert export(drone, precision="double") == export(drone)
     assert export(drone, precision="float") != export(drone)
+
+
+@pytest.mark.parametrize("tiebreak", TIEBREAKS)
+def test_tree_deterministic(flappy, tiebreak):
+    for P in (flappy, random_partition(M=40)):
+        a = export(P, tiebreak=tiebreak, search="tree")
+        assert a == export(P, tiebreak=tiebreak, search="tree")
+        assert a != export(P, tiebreak=tiebreak, search="sequential")
+        assert b"Search:     tree" in a[f"{P.name}.h"]
 
 
 def _floats(text: str, table: str) -> list:
@@ -575,7 +656,7 @@ def test_cli_export_target_c(workdir, cli):
     assert res.exit_code == 0, res.stderr
     assert sorted(p.name for p in (workdir / "gen").iterdir()) == ["overlap.c", "overlap.h"]
     double = {p.name: p.read_bytes() for p in (workdir / "gen").iterdir()}
-    assert double == export(P, sha="")
+    assert double == export(P, sha="", search="tree")     # the default search
     law = CLaw(workdir, double, P)
     assert law([0.25, 0.5])[0] == 1
     res = cli("export", "parts/overlap.partition.npz", "--target", "c", "--float", "--search", "sequential",

@@ -58,8 +58,11 @@ from empc_cli.errors import PluginError
 from empc_cli.partition import region_arrays
 
 TIEBREAKS = ("first-region", "obj")
-#: Accepted for symmetry with the ``python`` exporter; in C both are the same scan.
-SEARCHES = ("sequential", "vectorized")
+#: ``sequential`` and ``vectorized`` are the same scan in C; ``tree`` walks a
+#: binary search tree (:mod:`empc_cli.searchtree`) and falls back to the scan.
+SEARCHES = ("sequential", "vectorized", "tree")
+#: Leaf kinds of the C tree tables.
+LEAF_NAN, LEAF_LAW, LEAF_CHECK, LEAF_LIST, LEAF_SCAN = range(5)
 PRECISIONS = ("double", "float")
 DEFAULT_PRECISION = "double"
 
@@ -288,7 +291,7 @@ def render(partition, options) -> dict:
     if not math.isfinite(tol):
         raise ValueError(f"c exporter: tolerance must be a finite number, got {options.tolerance!r}")
     extra = getattr(options, "extra", None) or {}
-    search = extra.get("search") or "sequential"
+    search = extra.get("search") or "tree"
     if search not in SEARCHES:
         raise PluginError(f"exporter 'c' does not offer --search {search} (it offers: {', '.join(SEARCHES)})")
     precision = extra.get("precision") or DEFAULT_PRECISION
@@ -323,6 +326,20 @@ def render(partition, options) -> dict:
     R = offsets[-1]
     # A linear cost (every γ_i = 0, e.g. 1/∞-norm problems) needs no quadratic term.
     quadratic = obj and any(np.any(d[4] != 0) for d in data)
+    tree, search_note = None, []
+    if search == "tree" and M:
+        from empc_cli.searchtree import TreeUnavailable, build
+
+        try:
+            tree = build(partition, options.tiebreak, tol)
+        except TreeUnavailable as exc:
+            search_note = [f"tree requested but not built ({sanitize(str(exc)).strip()}); the region scan is used"]
+        else:
+            st = tree.stats
+            search_note = [f"binary search tree: {st['nodes']} nodes, {st['leaves']} leaves, depth {st['depth']},",
+                           "then a containment check at the leaf (the region scan where the leaf is unresolved)"]
+    elif search == "tree":
+        search_note = ["no regions: theta is never inside"]
 
     meta = partition.metadata or {}
     units = meta.get("units") or {}
@@ -352,8 +369,13 @@ def render(partition, options) -> dict:
         "and returns -1 (the MPC problem is infeasible there). Region i contains theta",
         f"when every row satisfies H_k theta - h_k <= {up}_TOL.",
         *rule,
-        "The search scans the regions in order, leaving a region at its first violated",
-        "row. Evaluation is division-free; no allocation, no writable state: the function",
+        *(["The search walks a binary search tree over hyperplanes to a leaf; the leaf",
+            "checks that its region contains theta, or resolves its few candidates by the",
+            "rule above, or hands theta to the region scan (near the feasible set's boundary)."]
+          if tree is not None else
+          ["The search scans the regions in order, leaving a region at its first violated",
+           "row."]),
+        "Evaluation is division-free; no allocation, no writable state: the function",
         "is reentrant and safe to call from several threads.",
         "",
         "Parameters theta, in this order:",
@@ -365,6 +387,8 @@ def render(partition, options) -> dict:
         f"Precision:  {real}",
         f"Tiebreak:   {options.tiebreak}",
         f"Tolerance:  {repr(tol)}",
+        f"Search:     {'tree' if tree is not None else 'sequential'}",
+        *(f"            {line}" for line in search_note),
         f"Regions:    {M} ({R} inequality rows)",
         f"Source:     {source}",
         f"SHA-256:    {sanitize(sha).strip() or '(unknown)'}",
@@ -469,7 +493,9 @@ def render(partition, options) -> dict:
         src += _wrap([num(d[6]) for d in data], "    ")
         src += ["};", ""]
 
-    src += _functions(fn, up, real, p, M, obj, quadratic)
+    if tree is not None:
+        src += _tree_tables(tree, fn, up, real, num, p)
+    src += _functions(fn, up, real, p, M, obj, quadratic, tree)
     files = {f"{fn}.h": "\n".join(header).rstrip("\n") + "\n", f"{fn}.c": "\n".join(src).rstrip("\n") + "\n"}
     for text in files.values():
         text.encode("ascii")   # the generated C is plain ASCII (names are escaped)
@@ -483,7 +509,71 @@ def _align_define(line: str) -> str:
     return line
 
 
-def _functions(fn, up, real, p, M, obj, quadratic) -> list:
+def _tree_tables(tree, fn, up, real, num, p) -> list:
+    """``static const`` tables of the search tree: nodes, leaves, candidate lists, root box."""
+    nodes = [(tree.planes[k], left, right) for k, left, right in tree.nodes]
+    kinds, regions, offsets, cands = [], [], [0], []
+    for lf in tree.leaves:
+        members = ()
+        if lf.kind == "nan":
+            kind = LEAF_NAN
+        elif lf.kind == "vec":
+            kind = LEAF_SCAN
+        elif lf.kind == "law" and not lf.checks:
+            kind = LEAF_LAW
+        elif lf.kind == "law":
+            kind, members = LEAF_CHECK, tuple(i for i, _rows in lf.checks[1])
+        else:
+            kind, members = LEAF_LIST, tuple(i for i, _rows in lf.cands)
+        kinds.append(kind)
+        regions.append(int(lf.region) if kind == LEAF_LAW else -1)
+        cands.extend(int(i) for i in members)
+        offsets.append(len(cands))
+    n_nodes, n_leaves = max(len(nodes), 1), len(kinds)
+    out = [
+        f"/* Search tree: node k sends theta to child[k][0] when a[k] . theta <= b[k], else to",
+        " * child[k][1]; a child c >= 0 is a node, c < 0 is leaf -c-1. Leaf kinds: 0 no region",
+        " * (NAN), 1 the law of leaf_region (its region holds the whole cell), 2 the first",
+        " * candidate that contains theta (all share one law), 3 the tiebreak among the",
+        " * candidates that contain theta, 4 the region scan. Kinds 2 and 3 fall back to the",
+        " * scan when no candidate contains theta. Candidates of leaf l are",
+        " * leaf_cands[leaf_offsets[l] .. leaf_offsets[l + 1] - 1], in partition order. */",
+        f"#define {up}_TREE_ROOT {int(tree.root)}",
+        f"#define {up}_TREE_OUTSIDE_NAN {1 if tree.outside_nan else 0}",
+        f"static const {real} {fn}_tree_lo[{up}_NP] = {{",
+        *_wrap([num(v) for v in tree.lo], "    "),
+        "};",
+        f"static const {real} {fn}_tree_hi[{up}_NP] = {{",
+        *_wrap([num(v) for v in tree.hi], "    "),
+        "};",
+        f"static const {real} {fn}_tree_a[{n_nodes}][{up}_NP] = {{",
+        *(_brace_rows([a for a, _b in (pl for pl, _l, _r in nodes)], num, "    ") if nodes
+          else ["    {" + ", ".join(["0"] * p) + "}"]),
+        "};",
+        f"static const {real} {fn}_tree_b[{n_nodes}] = {{",
+        *_wrap([num(b) for (_a, b), _l, _r in nodes] or ["0"], "    "),
+        "};",
+        f"static const int {fn}_tree_child[{n_nodes}][2] = {{",
+        *_wrap([f"{{{int(left)}, {int(right)}}}" for _pl, left, right in nodes] or ["{0, 0}"], "    "),
+        "};",
+        f"static const unsigned char {fn}_leaf_kind[{n_leaves}] = {{",
+        *_wrap([str(k) for k in kinds], "    "),
+        "};",
+        f"static const int {fn}_leaf_region[{n_leaves}] = {{",
+        *_wrap([str(r) for r in regions], "    "),
+        "};",
+        f"static const int {fn}_leaf_offsets[{n_leaves + 1}] = {{",
+        *_wrap([str(o) for o in offsets], "    "),
+        "};",
+        f"static const int {fn}_leaf_cands[{max(len(cands), 1)}] = {{",
+        *_wrap([str(c) for c in cands] or ["0"], "    "),
+        "};",
+        "",
+    ]
+    return out
+
+
+def _functions(fn, up, real, p, M, obj, quadratic, tree=None) -> list:
     """The static helpers and the public function."""
     zero = "0.0f" if real == "float" else "0.0"
     nan_fill = [
@@ -565,9 +655,11 @@ def _functions(fn, up, real, p, M, obj, quadratic) -> list:
         "    }",
         "}",
         "",
-        f"int {fn}(const {real} theta[{up}_NP], {real} u[{up}_NU])",
+        f"{'static int ' + fn + '_scan' if tree is not None else 'int ' + fn}(const {real} theta[{up}_NP], {real} u[{up}_NU])",
         "{",
     ]
+    if tree is not None:
+        out.insert(len(out) - 2, "/* The region scan (the whole search without a tree). */")
     if obj:
         out += [
             "    int i, j, best = -1;",
@@ -598,4 +690,89 @@ def _functions(fn, up, real, p, M, obj, quadratic) -> list:
         ]
     out += nan_fill
     out.append("}")
+    if tree is not None:
+        out += [""] + _tree_function(fn, up, real, p, obj, nan_fill)
+    return out
+
+
+def _tree_function(fn, up, real, p, obj, nan_fill) -> list:
+    """The public function: root box, walk to a leaf, resolve the leaf (the scan as fallback)."""
+    zero = "0.0f" if real == "float" else "0.0"
+    out = [
+        "/* The public function: the search tree, then the leaf's check. */",
+        f"int {fn}(const {real} theta[{up}_NP], {real} u[{up}_NU])",
+        "{",
+        "    int c, j, l, k;",
+        f"    for (j = 0; j < {up}_NP; ++j) {{",
+        f"        if (!(theta[j] >= {fn}_tree_lo[j] && theta[j] <= {fn}_tree_hi[j])) {{",
+        f"#if {up}_TREE_OUTSIDE_NAN",
+        f"            for (j = 0; j < {up}_NU; ++j) {{",
+        "                u[j] = NAN;",
+        "            }",
+        "            return -1;",
+        "#else",
+        f"            return {fn}_scan(theta, u);",
+        "#endif",
+        "        }",
+        "    }",
+        f"    c = {up}_TREE_ROOT;",
+        "    while (c >= 0) {",
+        f"        const {real} *a = {fn}_tree_a[c];",
+        f"        c = {_dot('a', 'theta', p, ' ' * 12)} <= {fn}_tree_b[c]",
+        f"            ? {fn}_tree_child[c][0] : {fn}_tree_child[c][1];",
+        "    }",
+        "    l = -c - 1;",
+        f"    switch ({fn}_leaf_kind[l]) {{",
+        f"    case {LEAF_NAN}:",
+        *["    " + line for line in nan_fill],
+        f"    case {LEAF_LAW}:",
+        f"        {fn}_law(theta, {fn}_leaf_region[l], u);",
+        f"        return {fn}_leaf_region[l];",
+        f"    case {LEAF_CHECK}:",
+        f"        for (k = {fn}_leaf_offsets[l]; k < {fn}_leaf_offsets[l + 1]; ++k) {{",
+        f"            if ({fn}_contains(theta, {fn}_leaf_cands[k])) {{",
+        f"                {fn}_law(theta, {fn}_leaf_cands[k], u);",
+        f"                return {fn}_leaf_cands[k];",
+        "            }",
+        "        }",
+        f"        return {fn}_scan(theta, u);",
+        f"    case {LEAF_LIST}:",
+    ]
+    if obj:
+        out += [
+            "        {",
+            "            int best = -1;",
+            f"            {real} best_cost = {zero};",
+            f"            for (k = {fn}_leaf_offsets[l]; k < {fn}_leaf_offsets[l + 1]; ++k) {{",
+            f"                const int i = {fn}_leaf_cands[k];",
+            f"                if ({fn}_contains(theta, i)) {{",
+            f"                    const {real} cost = {fn}_cost(theta, i);",
+            "                    if (best < 0 || cost < best_cost) {",
+            "                        best = i;",
+            "                        best_cost = cost;",
+            "                    }",
+            "                }",
+            "            }",
+            "            if (best >= 0) {",
+            f"                {fn}_law(theta, best, u);",
+            "                return best;",
+            "            }",
+            "        }",
+        ]
+    else:
+        out += [
+            f"        for (k = {fn}_leaf_offsets[l]; k < {fn}_leaf_offsets[l + 1]; ++k) {{",
+            f"            if ({fn}_contains(theta, {fn}_leaf_cands[k])) {{",
+            f"                {fn}_law(theta, {fn}_leaf_cands[k], u);",
+            f"                return {fn}_leaf_cands[k];",
+            "            }",
+            "        }",
+        ]
+    out += [
+        f"        return {fn}_scan(theta, u);",
+        "    default:",
+        f"        return {fn}_scan(theta, u);",
+        "    }",
+        "}",
+    ]
     return out
