@@ -228,53 +228,70 @@ class Partition:
 
     @classmethod
     def from_bytes(cls, data: bytes, label: str = "<partition>") -> "Partition":
+        """Parse the bytes of a partition file; :class:`PartitionFileError` (naming ``label``) if invalid.
+
+        Checks, in order: the zip container, the metadata (format name, then
+        format version, before anything else is read), then every array's
+        presence, dtype, shape and values, so a damaged file is refused with
+        one line saying what is wrong instead of failing later in an exporter.
+        """
         try:
-            with np.load(io.BytesIO(data), allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except Exception as exc:  # zipfile.BadZipFile, ValueError, EOFError, ...
-            raise PartitionFileError(f"{label}: not a readable partition file (corrupt or truncated: {type(exc).__name__})") from None
-        try:
-            meta = json.loads(str(arrays["metadata"]))
-        except Exception:
-            raise PartitionFileError(f"{label}: partition metadata missing or corrupt") from None
-        if meta.get("format") != FORMAT_NAME:
-            raise PartitionFileError(f"{label}: not an empc partition file")
-        version = meta.get("format_version")
-        if not isinstance(version, int) or version > FORMAT_VERSION:
-            raise PartitionFileError(
-                f"{label}: partition format version {version} is newer than this empc supports "
-                f"({FORMAT_VERSION}); upgrade empc or solve the problem again"
-            )
-        try:
+            members = _zip_members(data)
+            meta = _read_metadata(members)
+            arrays = {key: _read_member(members, key) for key in _ARRAYS if f"{key}.npy" in members.names}
             return cls._from_arrays(arrays, meta)
-        except PartitionFileError:
-            raise
-        except Exception as exc:
+        except PartitionFileError as exc:
+            raise PartitionFileError(f"{label}: {exc}") from None
+        except Exception as exc:  # anything not foreseen above: still one line naming the file
             raise PartitionFileError(f"{label}: partition file is inconsistent ({type(exc).__name__}: {exc})") from None
 
     @classmethod
     def _from_arrays(cls, a: dict, meta: dict) -> "Partition":
-        names, inputs = tuple(meta["parameters"]), tuple(meta["inputs"])
-        M, p = int(meta["n_regions"]), len(names)
-        ro, ao = a["row_offsets"], a["active_offsets"]
-        if ro.shape != (M + 1,) or ao.shape != (M + 1,) or a["F"].shape[:2] != (M, len(inputs)) or a["H"].shape[1:] != (p,):
-            raise PartitionFileError("partition file arrays do not match its metadata")
-        seq = a.get("sequence", np.zeros((M, 0), dtype=np.int64))
+        names, inputs = _name_list(meta, "parameters"), _name_list(meta, "inputs")
+        M, p, nu = meta["n_regions"], len(names), len(inputs)
+        for key in _ARRAYS:
+            if key not in a and key not in _OPTIONAL:
+                raise PartitionFileError(f"array {key!r} ({key}.npy) is missing")
+        ro = _index_array(a, "row_offsets", (M + 1,))
+        R = _offsets(ro, "row_offsets", "rows of H")
+        H = _float_array(a, "H", (R, p))
+        h = _float_array(a, "h", (R,))
+        F = _float_array(a, "F", (M, nu, p))
+        g = _float_array(a, "g", (M, nu))
+        gamma = _float_array(a, "gamma", (M, p, p))
+        alpha = _float_array(a, "alpha", (M, p))
+        beta = _float_array(a, "beta", (M,))
+        K_raw = a["K"]
+        nz = K_raw.shape[1] if K_raw.ndim == 3 else None
+        K = _float_array(a, "K", (M, nz, p))
+        k = _float_array(a, "k", (M, nz))
+        active = _index_array(a, "active", (None,))
+        ao = _index_array(a, "active_offsets", (M + 1,))
+        _offsets(ao, "active_offsets", "active rows")
+        _check_offsets_end(ao, "active_offsets", active.shape[0])
+        if active.size and active.min() < 0:
+            raise PartitionFileError("array 'active' holds negative row indices")
+        point = _float_array(a, "point", (M, p), finite=False)
+        seq = _index_array(a, "sequence", (M, None)) if "sequence" in a else np.zeros((M, 0), dtype=np.int64)
+        lb = _float_array(a, "theta_lb", (p,))
+        ub = _float_array(a, "theta_ub", (p,))
+        if np.any(lb > ub):
+            raise PartitionFileError("parameter box is empty (theta_lb > theta_ub)")
         regions = []
         for i in range(M):
             regions.append(
                 Region(
-                    H=freeze(a["H"][ro[i]:ro[i + 1]].copy()),
-                    h=freeze(a["h"][ro[i]:ro[i + 1]].copy()),
-                    F=freeze(a["F"][i].copy()),
-                    g=freeze(a["g"][i].copy()),
-                    gamma=freeze(a["gamma"][i].copy()),
-                    alpha=freeze(a["alpha"][i].copy()),
-                    beta=float(a["beta"][i]),
-                    K=freeze(a["K"][i].copy()),
-                    k=freeze(a["k"][i].copy()),
-                    active=tuple(int(x) for x in a["active"][ao[i]:ao[i + 1]]),
-                    point=freeze(a["point"][i].copy()),
+                    H=freeze(H[ro[i]:ro[i + 1]].copy()),
+                    h=freeze(h[ro[i]:ro[i + 1]].copy()),
+                    F=freeze(F[i].copy()),
+                    g=freeze(g[i].copy()),
+                    gamma=freeze(gamma[i].copy()),
+                    alpha=freeze(alpha[i].copy()),
+                    beta=float(beta[i]),
+                    K=freeze(K[i].copy()),
+                    k=freeze(k[i].copy()),
+                    active=tuple(int(x) for x in active[ao[i]:ao[i + 1]]),
+                    point=freeze(point[i].copy()),
                     sequence=tuple(int(x) for x in seq[i]),
                 )
             )
@@ -283,11 +300,170 @@ class Partition:
             regions=tuple(regions),
             parameter_names=names,
             input_names=inputs,
-            theta_lb=freeze(a["theta_lb"].copy()),
-            theta_ub=freeze(a["theta_ub"].copy()),
+            theta_lb=freeze(lb.copy()),
+            theta_ub=freeze(ub.copy()),
             continuous=bool(meta.get("continuous", False)),
             metadata=meta,
         )
+
+
+# ------------------------------------------------------------ file reading
+_ARRAYS = ("row_offsets", "H", "h", "F", "g", "gamma", "alpha", "beta", "K", "k",
+           "active_offsets", "active", "point", "sequence", "theta_lb", "theta_ub")
+_OPTIONAL = frozenset({"sequence"})
+_MAX_UNPACKED = 4 << 30  # refuse files that claim to unpack to more than 4 GiB
+
+
+class _Members:
+    """The ``.npy`` members of a partition zip, by file name."""
+
+    def __init__(self, zf: zipfile.ZipFile):
+        self.zf = zf
+        self.names = {info.filename: info for info in zf.infolist()}
+
+
+def _zip_members(data: bytes) -> _Members:
+    if not data:
+        raise PartitionFileError("not a readable partition file (corrupt or truncated: the file is empty)")
+    try:
+        zf = zipfile.ZipFile(io.BytesIO(data))
+    except zipfile.BadZipFile:
+        if not data.startswith(b"PK"):
+            raise PartitionFileError("not a readable partition file (corrupt or truncated: not a zip archive)") from None
+        raise PartitionFileError("not a readable partition file (corrupt or truncated: "
+                                 "its zip directory is missing or damaged)") from None
+    except Exception as exc:  # e.g. ValueError or OSError from a damaged directory
+        raise PartitionFileError(f"not a readable partition file (corrupt or truncated: {_reason(exc)})") from None
+    members = _Members(zf)
+    if sum(info.file_size for info in members.names.values()) > _MAX_UNPACKED:
+        raise PartitionFileError("partition file claims to unpack to more than 4 GiB; refusing to read it")
+    return members
+
+
+def _read_member(members: _Members, key: str) -> np.ndarray:
+    name = f"{key}.npy"
+    try:
+        payload = members.zf.read(members.names[name])
+    except Exception as exc:  # BadZipFile (bad CRC, bad header), zlib.error, EOFError, NotImplementedError, ...
+        raise PartitionFileError(f"not a readable partition file (corrupt or truncated: member {name}: "
+                                 f"{_reason(exc)})") from None
+    try:
+        return np.lib.format.read_array(io.BytesIO(payload), allow_pickle=False)
+    except Exception as exc:  # ValueError (bad header, object arrays), EOFError, ...
+        raise PartitionFileError(f"member {name} is not a valid .npy array ({_reason(exc)})") from None
+
+
+def _reason(exc: BaseException) -> str:
+    kind = type(exc).__name__
+    if kind == "error":  # zlib.error, struct.error: name the module too
+        kind = f"{type(exc).__module__}.error"
+    text = " ".join(str(exc).split())
+    return f"{kind}: {text}" if text else kind
+
+
+def _read_metadata(members: _Members) -> dict:
+    if "metadata.npy" not in members.names:
+        if not any(n.endswith(".npy") for n in members.names):
+            raise PartitionFileError("not a partition file (a zip archive without .npy arrays)")
+        raise PartitionFileError("partition metadata (metadata.npy) is missing")
+    arr = _read_member(members, "metadata")
+    if arr.ndim != 0 or arr.dtype.kind not in "US":
+        raise PartitionFileError(f"partition metadata is not a JSON string (a {arr.dtype} array of shape {arr.shape})")
+    text = arr.item()
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", "replace")
+    try:
+        meta = json.loads(text)
+    except ValueError as exc:
+        raise PartitionFileError(f"partition metadata is not valid JSON ({_reason(exc)})") from None
+    if not isinstance(meta, dict):
+        raise PartitionFileError(f"partition metadata is a JSON {type(meta).__name__}, expected an object")
+    fmt = meta.get("format")
+    if fmt != FORMAT_NAME:
+        found = "has no format name" if fmt is None else f"format {_short(fmt)}"
+        raise PartitionFileError(f"not an empc partition file ({found}, expected {FORMAT_NAME!r})")
+    version = meta.get("format_version")
+    if version is None:
+        raise PartitionFileError("partition metadata has no format_version")
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise PartitionFileError(f"partition format_version {_short(version)} is not an integer")
+    if version > FORMAT_VERSION:
+        raise PartitionFileError(
+            f"partition format version {version} is newer than this empc supports "
+            f"({FORMAT_VERSION}); upgrade empc or solve the problem again"
+        )
+    if version < 1:
+        readable = "1" if FORMAT_VERSION == 1 else f"1 to {FORMAT_VERSION}"
+        raise PartitionFileError(f"partition format version {version} does not exist (this empc reads version {readable})")
+    from .schema import MAX_NAME_LENGTH, NAME_RE
+
+    name = meta.get("name")
+    if not isinstance(name, str) or len(name) > MAX_NAME_LENGTH or not NAME_RE.match(name):
+        raise PartitionFileError(f"partition name {_short(name)} is not a valid problem name "
+                                 f"([A-Za-z_][A-Za-z0-9_]*, at most {MAX_NAME_LENGTH} characters)")
+    n = meta.get("n_regions")
+    if not isinstance(n, int) or isinstance(n, bool) or n < 0:
+        raise PartitionFileError(f"partition metadata n_regions {_short(n)} is not a count")
+    for key in ("units", "tolerances", "timing", "stats"):
+        if key in meta and not isinstance(meta[key], dict):
+            raise PartitionFileError(f"partition metadata {key} is not a JSON object")
+    for key in ("problem_sha256", "source", "backend", "empc_version"):
+        if key in meta and not isinstance(meta[key], str):
+            raise PartitionFileError(f"partition metadata {key} is not a string")
+    return meta
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _name_list(meta: dict, key: str) -> tuple:
+    names = meta.get(key)
+    if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names):
+        raise PartitionFileError(f"partition metadata {key} is not a list of names")
+    return tuple(names)
+
+
+def _check_shape(key: str, arr: np.ndarray, shape: tuple) -> None:
+    ok = arr.ndim == len(shape) and all(want is None or want == got for want, got in zip(shape, arr.shape))
+    if not ok:
+        want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise PartitionFileError(f"array {key!r} has shape {tuple(arr.shape)}, expected {want} "
+                                 f"(from the metadata's parameters, inputs and n_regions)")
+
+
+def _float_array(a: dict, key: str, shape: tuple, finite: bool = True) -> np.ndarray:
+    arr = a[key]
+    if arr.dtype.kind not in "fiu":
+        raise PartitionFileError(f"array {key!r} has dtype {arr.dtype}, expected float64")
+    _check_shape(key, arr, shape)
+    arr = arr.astype(np.float64, copy=False)
+    if finite and not np.all(np.isfinite(arr)):
+        raise PartitionFileError(f"array {key!r} holds NaN or infinite values")
+    return arr
+
+
+def _index_array(a: dict, key: str, shape: tuple) -> np.ndarray:
+    arr = a[key]
+    if arr.dtype.kind not in "iu":
+        raise PartitionFileError(f"array {key!r} has dtype {arr.dtype}, expected int64")
+    _check_shape(key, arr, shape)
+    if arr.dtype.kind == "u" and arr.size and int(arr.max()) > np.iinfo(np.int64).max:
+        raise PartitionFileError(f"array {key!r} holds indices out of range")
+    return arr.astype(np.int64, copy=False)
+
+
+def _offsets(offs: np.ndarray, key: str, what: str) -> int:
+    """The total that ``offs`` (a cumulative count starting at 0) ends at; checks it never decreases."""
+    if offs[0] != 0 or np.any(np.diff(offs) < 0):
+        raise PartitionFileError(f"array {key!r} does not count {what} up from 0")
+    return int(offs[-1])
+
+
+def _check_offsets_end(offs: np.ndarray, key: str, total: int) -> None:
+    if int(offs[-1]) != total:
+        raise PartitionFileError(f"array {key!r} ends at {int(offs[-1])}, but there are {total}")
 
 
 

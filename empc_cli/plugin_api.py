@@ -95,6 +95,8 @@ class SolveOptions:
     jobs: int = 1
     max_regions: int | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
+    executor: str = "local"          # "local" (jobs processes) or "dask" (see empc_cli.executors)
+    scheduler: str | None = None     # the dask.distributed scheduler address, tcp://HOST:PORT
 
 
 ProgressCallback = Callable[[int, int], None]
@@ -195,5 +197,17 @@ class Scenario(Protocol):
     capabilities: Capabilities
 
     def run(self, problem, law: Callable[[np.ndarray], np.ndarray], options: Mapping[str, Any]) -> dict:
-        """Simulate and return a summary (scores, errors, timings)."""
+        """Simulate and return a summary (scores, errors, timings).
+
+        With ``options["trace"]`` true the result also holds ``"trace"``, the
+        time series of the run (of the first game or episode) for ``empc
+        simulate --trace FILE.json`` and ``empc plot --trace FILE.json``::
+
+            {"title": str, "x": {"label": str, "values": [float, ...]},
+             "series": [{"label": str, "values": [float, ...], "panel": int, "step": bool}, ...]}
+
+        Series with the same ``panel`` share one subplot (panels top to
+        bottom in increasing order); ``step`` draws a piecewise-constant
+        signal (an input held over a period).
+        """
         ...

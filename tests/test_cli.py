@@ -11,7 +11,7 @@ from conftest import snapshot
 
 def test_help_everywhere(cli):
     for cmd in ([], ["solve"], ["export"], ["verify"], ["plugins"], ["info"], ["simulate"],
-                ["check-export"], ["schema"]):
+                ["check-export"], ["schema"], ["plot"]):
         res = cli(*cmd, "--help")
         assert res.exit_code == 0, res.output
         assert "Usage" in res.output
@@ -176,3 +176,10 @@ def test_flappy_pipeline(workdir, cli):
     assert rep["ok"] and rep["solver"] == "pyomo" and rep["feasible"] == 150
     info = json.loads(cli("info", "problems/flappy.yaml", "--json").stdout)
     assert info["continuous"] is False
+
+
+def test_version(cli):
+    from empc_cli import __version__
+
+    res = cli("--version")
+    assert res.exit_code == 0 and res.stdout.strip() == f"empc {__version__}"

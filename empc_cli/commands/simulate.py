@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Optional
 
@@ -57,6 +58,9 @@ def simulate(
                                                "(an animated .gif or a .png strip); drone, a .png figure.",
                                           show_default=False),
     window: bool = typer.Option(False, "--window", help="Play in a real window at 30 fps (needs pygame)."),
+    trace: Optional[Path] = typer.Option(None, "--trace",
+                                         help="Write the run's time series (flappy: the first game) as JSON; "
+                                              "draw it with `empc plot --trace FILE.json`.", show_default=False),
     scenario: Optional[str] = typer.Option(None, "--scenario",
                                            help="Scenario plugin (see `empc plugins`); default: the problem's name, "
                                                 "or its part before the first '_' (flappy_pro → flappy).",
@@ -79,6 +83,8 @@ def simulate(
     with guarded(debug):
         if render is not None and render.suffix.lower() not in (".gif", ".png"):
             fail(f"--render: the file must end in .gif or .png, got {render.name!r}")
+        if trace is not None and trace.suffix.lower() != ".json":
+            fail(f"--trace: the file must end in .json, got {trace.name!r}")
         problem = load_problem(problem_file)
         registry = default_registry()
         name = scenario or default_scenario(problem.name, registry.names("scenario"))
@@ -93,7 +99,7 @@ def simulate(
         law = exported_law(problem, out)
         options = {"games": games, "seed": seed, "max_pipes": max_pipes, "max_frames": max_frames,
                    "duration": duration, "render": str(render) if render is not None else None, "window": window,
-                   "progress": None}
+                   "progress": None, "trace": trace is not None}
         if quiet or json_out:
             result = plugin.run(problem, law, options)
         else:
@@ -108,10 +114,21 @@ def simulate(
 
                 options["progress"] = progress
                 result = plugin.run(problem, law, options)
+        series = result.pop("trace", None)
+        if trace is not None:
+            if series is None:
+                fail(f"--trace: scenario {name!r} records no trace")
+            from ..fileio import atomic_write_bytes
+
+            text = json.dumps(series, sort_keys=True, separators=(",", ":"), allow_nan=False)
+            atomic_write_bytes(trace, (text + "\n").encode("utf-8"))
+            result["trace"] = str(trace)
         if json_out:
             emit_json(result)
         elif not quiet:
             _render(name, result)
+            if trace is not None:
+                stdout.print(f"wrote {trace}")
 
 
 def _render(name: str, result: dict) -> None:

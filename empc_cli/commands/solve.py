@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import List
+from typing import List, Optional
 
 import typer
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
-from .common import DebugOpt, JsonOpt, OutOpt, QuietOpt, console, emit_json, guarded
+from .common import DebugOpt, JsonOpt, OutOpt, QuietOpt, console, emit_json, fail, guarded
 
 
 def load_problems(paths):
@@ -65,6 +65,12 @@ def solve(
     merge: bool = typer.Option(False, "--merge",
                                help="Join regions of the same law and cost whose union is convex (exact; after --remove-overlaps)."),
     jobs: int = typer.Option(1, "--jobs", "-j", min=1, max=256, help="Local worker processes (hybrid: sequences in parallel)."),
+    executor: str = typer.Option("local", "--executor",
+                                 help="Where parallel work runs: local (--jobs processes) or dask (a dask.distributed "
+                                      "cluster, --scheduler; pip install 'empc[dask]')."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="tcp://HOST:PORT",
+                                            help="The Dask scheduler address (with --executor dask).",
+                                            show_default=False),
     out: Path = OutOpt,
     debug: bool = DebugOpt,
     quiet: bool = QuietOpt,
@@ -75,8 +81,16 @@ def solve(
     from ..plugin_api import SolveOptions
 
     with guarded(debug):
+        from ..executors import EXECUTORS
+
+        if executor not in EXECUTORS:
+            fail(f"--executor: must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+        if executor == "dask" and not scheduler:
+            fail("--executor dask: needs --scheduler tcp://HOST:PORT (a dask.distributed scheduler)")
+        if scheduler and executor != "dask":
+            fail("--scheduler: only with --executor dask")
         loaded = load_problems(problems)
-        options = SolveOptions(jobs=jobs)
+        options = SolveOptions(jobs=jobs, executor=executor, scheduler=scheduler)
         results = []
         for problem in loaded:
             t0 = time.perf_counter()

@@ -13,22 +13,22 @@ carrying its own program, so the partition knows each region's law and cost.
 
 Regions of different sequences overlap; the optimal law at θ is the one of
 least cost among the regions containing θ — the ``obj`` tiebreak of the
-exported evaluator (Alg. 2). ``options.jobs > 1`` solves the sequences in
-local worker processes; the result is identical to the serial run (sequences
-are solved independently and collected in lexicographic order).
+exported evaluator (Alg. 2). The sequences are solved independently through
+:func:`empc_cli.executors.parallel_map`: in this process, in ``options.jobs``
+local worker processes, or on a Dask cluster (``options.executor = "dask"``);
+the result is identical to the serial run (collected in lexicographic order).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
-from concurrent.futures import ProcessPoolExecutor
-
 import numpy as np
 from scipy.optimize import linprog
 
 from empc_cli import __version__
 from empc_cli.errors import BackendError
+from empc_cli.executors import parallel_map
 from empc_cli.plugin_api import BackendResult, Capabilities, SolveOptions
 
 
@@ -62,9 +62,9 @@ def feasible_somewhere(program) -> bool:
     return True
 
 
-def _solve_leaf(args):
-    """Solve one fixed sequence (runs in a worker process when jobs > 1)."""
-    family, sequence, options = args
+def _solve_leaf(shared, sequence):
+    """Solve one fixed sequence (in a worker process or on a Dask worker when parallel)."""
+    family, options = shared
     program = family.program(sequence)
     _, inner = _inner_backend(program.kind)
     result = inner.solve(program, options, None)
@@ -116,27 +116,20 @@ class EnumBackend:
         stats["sequences_feasible"] = len(leaves)
         regions, inner_stats = [], []
         jobs = max(1, int(options.jobs or 1))
-        work = [(family, seq, options) for seq in leaves]
-        if jobs > 1 and len(work) > 1:
-            with ProcessPoolExecutor(max_workers=jobs) as pool:
-                results = pool.map(_solve_leaf, work, chunksize=max(1, len(work) // (4 * jobs)))
-                for i, (regs, st) in enumerate(results):
-                    regions.extend(regs)
-                    inner_stats.append(st)
-                    if progress is not None:
-                        progress(len(regions), len(work) - i - 1)
-        else:
-            for i, item in enumerate(work):
-                regs, st = _solve_leaf(item)
-                regions.extend(regs)
-                inner_stats.append(st)
-                if progress is not None:
-                    progress(len(regions), len(work) - i - 1)
+        executor = getattr(options, "executor", "local") or "local"
+        results = parallel_map(_solve_leaf, (family, options), leaves, jobs=jobs, executor=executor,
+                               scheduler=getattr(options, "scheduler", None))
+        for i, (regs, st) in enumerate(results):
+            regions.extend(regs)
+            inner_stats.append(st)
+            if progress is not None:
+                progress(len(regions), len(leaves) - i - 1)
         stats.update(
             regions=len(regions),
             inner_backend=_inner_backend(family.inner_kind)[0],
             inner_candidates=int(sum(s.get("candidates", 0) for s in inner_stats)),
             jobs=jobs,
+            executor=executor,
             seconds=round(time.perf_counter() - t0, 6),
             unique_optimizer=False,
             continuous=False,

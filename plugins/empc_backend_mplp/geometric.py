@@ -106,15 +106,21 @@ def _clip(V, a, b):
         return V
     if not inside.any():
         return None
+    # Plain floats: the same IEEE operations as the numpy expression V[i] + w (V[j] − V[i]),
+    # without the per-element cost of numpy scalars (this runs ~10⁵ times in a hybrid solve).
+    P, s = V.tolist(), sv.tolist()
     out = []
-    k = V.shape[0]
+    k = len(P)
     for i in range(k):
-        j = (i + 1) % k
-        if inside[i]:
-            out.append(V[i])
-        if inside[i] != inside[j]:
-            w = sv[i] / (sv[i] - sv[j])
-            out.append(V[i] + w * (V[j] - V[i]))
+        j = i + 1 if i + 1 < k else 0
+        si, sj = s[i], s[j]
+        pi = P[i]
+        if si <= 0.0:
+            out.append(pi)
+        if (si <= 0.0) != (sj <= 0.0):
+            w = si / (si - sj)
+            pj = P[j]
+            out.append([a_ + w * (b_ - a_) for a_, b_ in zip(pi, pj)])
     if len(out) < 3:
         return None
     return np.array(out)
@@ -452,7 +458,7 @@ class Geometry:
             V = _clip(V, a, b)
             if V is None:
                 return None
-        return np.vstack([Gy, a[None, :]]), np.r_[gy, b], V
+        return np.vstack([Gy, a[None, :]]), np.append(gy, b), V
 
     def _centre(self, piece):
         """(point, radius): a deep point of the piece and the radius of a ball around it inside."""
@@ -472,7 +478,7 @@ class Geometry:
         if V is not None:
             # Area centroid: its distance to every supporting line is ≥ width/3 ≥ ⅔·Chebyshev radius.
             X, Y = V[:, 0], V[:, 1]
-            Xn, Yn = np.roll(X, -1), np.roll(Y, -1)
+            Xn, Yn = np.concatenate((X[1:], X[:1])), np.concatenate((Y[1:], Y[:1]))   # np.roll(·, −1)
             cr = X * Yn - Xn * Y
             area = 0.5 * cr.sum()
             if area <= 1e-30:

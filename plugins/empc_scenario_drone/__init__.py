@@ -236,7 +236,26 @@ class DroneScenario:
             "reference": {"amplitude": cfg.ref_amplitude, "period": cfg.ref_period},
             "limits": {k: list(v) for k, v in limits.items()},
             "render": str(rendered) if rendered is not None else None,
+            **({"trace": trace_series(trace, getattr(problem, "name", "drone"))} if options.get("trace") else {}),
         }
+
+
+def trace_series(trace, name: str) -> dict:
+    """The run as the scenario trace format (see :class:`empc_cli.plugin_api.Scenario`): ψ, ψ̇ and u over t."""
+    def values(a):
+        return [float(v) for v in np.asarray(a, float)]
+
+    return {
+        "title": f"empc simulate — {name}: yaw tracking",
+        "x": {"label": "t [s]", "values": values(trace.t)},
+        "series": [
+            {"label": "psi [rad]", "values": values(trace.x[:, 1]), "panel": 0, "step": False},
+            {"label": "psi_ref [rad]", "values": values(trace.psi_ref), "panel": 0, "step": False},
+            {"label": "psi_dot [rad/s]", "values": values(trace.x[:, 0]), "panel": 1, "step": False},
+            {"label": "psi_dot_ref [rad/s]", "values": values(trace.psi_dot_ref), "panel": 1, "step": False},
+            {"label": "u", "values": values(trace.u), "panel": 2, "step": True},
+        ],
+    }
 
 
 scenario = DroneScenario()

@@ -50,7 +50,7 @@ import numpy as np
 from empc_cli.errors import PluginError
 from empc_cli.plugin_api import Capabilities
 
-from .game import BIRD_H, BIRD_X, PIPE_W, Game
+from .game import BIRD_H, BIRD_X, GAP, PIPE_W, Game
 
 __all__ = ["scenario", "FlappyScenario", "play_game", "Game"]
 
@@ -58,6 +58,7 @@ __all__ = ["scenario", "FlappyScenario", "play_game", "Game"]
 VOCABULARY = ("p", "v", "p_ref", "p_ref_next", "dx", "gap_top")
 MAX_FRAMES = 100_000      # per game: about 2,700 pipes, 55 minutes of play at 30 fps
 PROGRESS_EVERY = 2_000
+TRACE_FRAMES = 3_000      # frames of the first game kept by options["trace"]
 
 
 def _box(problem, options, n=3):
@@ -91,12 +92,14 @@ def theta_names(problem) -> tuple:
 
 
 def play_game(law: Callable, seed, *, lb, ub, names=("p", "v", "p_ref"), max_pipes=None, max_frames=MAX_FRAMES,
-              aim="centre", on_frame=None, progress=None, timings=None) -> dict:
+              aim="centre", on_frame=None, progress=None, timings=None, trace=None) -> dict:
     """Play one game with ``law``; returns score, frames, NaN frames and why it ended.
 
     θ is ``[features[n] for n in names]`` clipped to [lb, ub]. ``on_frame(game)``
     is called before every frame (drawing); returning False stops the game (a
     closed window). ``timings`` (a list) collects the nanoseconds of every law call.
+    ``trace`` (a list) collects ``(frame, p, v, p_ref, gap_top, flap)`` of the
+    first :data:`TRACE_FRAMES` frames (p the bird's centre, whatever ``aim``).
     """
     game = Game.new(seed)
     shift = BIRD_H / 2 if aim == "centre" else 0.0
@@ -129,6 +132,8 @@ def play_game(law: Callable, seed, *, lb, ub, names=("p", "v", "p_ref"), max_pip
             flap = False
         else:
             flap = u0 > 0.5
+        if trace is not None and len(trace) < TRACE_FRAMES:
+            trace.append((game.frame, game.y + BIRD_H / 2, game.v, feats["p_ref"], feats["gap_top"], int(flap)))
         res = game.step(flap)
         flaps += res.flapped
         if res.crashed:
@@ -181,6 +186,7 @@ class FlappyScenario:
 
             viewer = Window()
         timings: list = []
+        frames_trace: list | None = [] if options.get("trace") else None
         results = []
         try:
             for i in range(games):
@@ -198,7 +204,7 @@ class FlappyScenario:
 
                 results.append(play_game(law, seed + i, lb=lb, ub=ub, names=names, max_pipes=max_pipes, max_frames=max_frames,
                                          aim=aim, on_frame=on_frame if hooks else None, progress=tick,
-                                         timings=timings))
+                                         timings=timings, trace=frames_trace if i == 0 else None))
                 if progress is not None:
                     progress(i + 1, games, results[-1]["score"])
                 if results[-1]["ended"] == "stopped":
@@ -223,7 +229,27 @@ class FlappyScenario:
             "max_frames": max_frames,
             "aim": aim,
             "render": str(rendered) if rendered is not None else None,
+            **({"trace": trace_series(frames_trace, getattr(problem, "name", "flappy"), seed)}
+               if frames_trace is not None else {}),
         }
+
+
+def trace_series(rows, name: str, seed: int) -> dict:
+    """The first game's frames as the scenario trace format (see :class:`empc_cli.plugin_api.Scenario`)."""
+    cols = list(zip(*rows)) if rows else [(), (), (), (), (), ()]
+    frame, p, v, p_ref, gap_top, flap = ([float(x) for x in c] for c in cols)
+    return {
+        "title": f"empc simulate — {name}: game 1 (seed {seed}), first {len(frame)} frames",
+        "x": {"label": "frame", "values": frame},
+        "series": [
+            {"label": "p: bird centre [px, down]", "values": p, "panel": 0, "step": False},
+            {"label": "p_ref: gap centre [px]", "values": p_ref, "panel": 0, "step": True},
+            {"label": "gap top [px]", "values": gap_top, "panel": 0, "step": True},
+            {"label": "gap bottom [px]", "values": [g + GAP for g in gap_top], "panel": 0, "step": True},
+            {"label": "v [px/frame]", "values": v, "panel": 1, "step": False},
+            {"label": "flap", "values": flap, "panel": 2, "step": True},
+        ],
+    }
 
 
 scenario = FlappyScenario()
