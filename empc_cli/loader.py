@@ -28,7 +28,11 @@ Rules (see the issue for the full text): numbers are int/float or a string
 expression (``"1 - K2*Ts"``) evaluated safely by :mod:`empc_cli.expressions`
 with the names ``pi``, ``e``, ``inf``, ``N`` and the constants. NaN is never
 accepted, ``inf`` only in ``min``/``max``. Unknown keys, duplicate keys,
-anchors/aliases, files over 1 MB and matrices over 10⁶ entries are rejected.
+anchors/aliases, files over 1 MB (or not regular files), more than 100 000
+YAML values, nesting deeper than 64 levels, matrices over 10⁶ entries (also
+the implicit zero ``D`` and polytope blocks), finite numbers beyond ±1e15
+(constants exempt), a state matrix whose powers A^k, k ≤ N, exceed 1e50, and
+problems whose condensed program would exceed 10⁷ matrix entries are rejected.
 θ = [states, ``<input>_prev`` (Δu form), ``<state>_ref``, ``<output>_ref``,
 ``<input>_ref`` (free references only)], in that order.
 
@@ -40,7 +44,10 @@ Conveniences beyond the issue's format (each deliberate):
    are named after the states (y = x); otherwise the default is ``y1, y2, ...``.
 3. The default ``name`` is the file stem with characters outside
    ``[A-Za-z0-9_]`` replaced by ``_`` (``my-plant.yaml`` → ``my_plant``;
-   a leading digit gets a ``_`` prefix; ``problem`` when there is no file).
+   a leading digit gets a ``_`` prefix, a Python keyword a ``_`` suffix
+   (``class_``), a ``__dunder__`` stem a ``problem`` prefix; ``problem``
+   when there is no file). A ``name`` given explicitly must not be a Python
+   keyword or a ``__dunder__`` name (it becomes a function name in generated code).
 4. ``constants`` are evaluated in order: each may use the earlier ones and
    ``pi``, ``e``, ``N``; a constant must be finite (write ``inf`` directly in
    ``min``/``max``). Reserved, so not usable as constant names:
@@ -84,7 +91,7 @@ Norms and hybrid problems:
     ``Constraints.inputs`` is left as written); explicit input bounds must
     admit 0 or 1. Integer inputs need finite ``constraints.inputs`` bounds
     covering steps 0..N−1 that contain an integer.
-15. ``model.modes`` (≥ 2, at most 64) gives a :class:`~empc_cli.problem.PWAModel`;
+15. ``model.modes`` (≥ 2, at most 64, with at most 1000 domain rows in all) gives a :class:`~empc_cli.problem.PWAModel`;
     ``A``/``B``/``C``/``D``/``f`` at model level are then rejected. All modes
     share n_x, n_u, n_y; C is given in every mode or in none (then C = I and
     the outputs default to the states); D and f default to zeros; names
@@ -115,6 +122,10 @@ from .yamlsource import MAX_FILE_BYTES, compose_text, read_source
 __all__ = ["load_problem", "load_problem_text", "problem_from_dict", "MAX_FILE_BYTES", "MAX_MATRIX_ENTRIES", "MAX_HORIZON"]
 
 MAX_HORIZON = 200
+#: Largest dense matrix of the condensed program (about: constraint rows × variables, or
+#: stacked predictions × variables); beyond it ``empc solve`` would need gigabytes. See
+#: :func:`_check_program_size`.
+MAX_PROGRAM_ENTRIES = 10_000_000
 RESERVED_CONSTANTS = frozenset({"pi", "e", "inf", "N", "free", "lqr", "none"})
 
 _TOP_KEYS = ("name", "description", "constants", "model", "constraints", "objective", "horizon", "parameters")
@@ -197,7 +208,28 @@ def _default_name(file: str) -> str:
         return "problem"
     stem = Path(file).stem
     stem = re.sub(r"[^A-Za-z0-9_]", "_", stem)[:MAX_NAME_LENGTH] or "problem"
-    return "_" + stem[: MAX_NAME_LENGTH - 1] if stem[0].isdigit() else stem
+    if stem[0].isdigit():
+        stem = "_" + stem[: MAX_NAME_LENGTH - 1]
+    if keyword.iskeyword(stem):  # class.yaml → class_
+        stem += "_"
+    if _is_dunder(stem):  # __init__.yaml → problem__init__
+        stem = ("problem" + stem)[:MAX_NAME_LENGTH]
+    return stem
+
+
+def _is_dunder(name: str) -> bool:
+    return len(name) >= 2 and name.startswith("__") and name.endswith("__")
+
+
+def _problem_name(ctx, v) -> str:
+    """``name``: a name that is usable as a function name in generated code."""
+    path = ("name",)
+    name = _name(ctx, v, path)
+    if keyword.iskeyword(name):
+        raise ctx.err(path, f"{name!r} is a Python keyword (the problem name becomes a function name in generated code)")
+    if _is_dunder(name):
+        raise ctx.err(path, f"{name!r} is a __dunder__ name, reserved by Python (the problem name becomes a function name in generated code)")
+    return name
 
 
 # ---------------------------------------------------------------------------
@@ -209,7 +241,7 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
     _mapping(ctx, data, ())
     _check_keys(ctx, data, (), _TOP_KEYS, _TOP_REQUIRED)
 
-    name = _default_name(ctx.file) if data.get("name") is None else _name(ctx, data["name"], ("name",))
+    name = _default_name(ctx.file) if data.get("name") is None else _problem_name(ctx, data["name"])
     description = data.get("description")
     if description is None:
         description = ""
@@ -221,7 +253,7 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
     if isinstance(h, (bool, np.bool_)) or not isinstance(h, (int, np.integer)) or h < 1:
         raise ctx.err(("horizon",), f"expected a positive integer, got {_describe(h)}")
     if h > MAX_HORIZON:
-        raise ctx.err(("horizon",), f"at most {MAX_HORIZON}, got {h}")
+        raise ctx.err(("horizon",), f"at most {MAX_HORIZON}, got {_describe(h)}")
     N = int(h)
     ctx.N = N
     ctx.names["N"] = float(N)
@@ -238,6 +270,7 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
     constraints = _constraints(ctx, cons, model)
     objective = _objective(ctx, obj, model, delta_u_form, kinds)
     params = _parameters(ctx, data["parameters"], model, units, objective, delta_u_form)
+    _check_program_size(ctx, model, constraints, objective, len(params), N)
     _check_hybrid(ctx, model, kinds, constraints, params, N)
 
     return Problem(
@@ -255,6 +288,43 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
     )
 
 
+def _check_program_size(ctx, model, constraints, objective, n_theta, N):
+    """Refuse a problem whose condensed program (:mod:`empc_cli.compile`) would be huge.
+
+    An upper estimate of its largest dense matrix: the stacked predictions of
+    x, y, u ((N+1)·(n_x+n_y+n_u) rows), the constraint rows (bounds, polytopes,
+    mode domains, and the slack rows of a 1-/∞-norm cost) and the Hessian,
+    each × (N·n_u + slacks + n_θ) columns; at most :data:`MAX_PROGRAM_ENTRIES`.
+    """
+    nx, nu, ny = model.n_x, model.n_u, model.n_y
+    n_steps = lambda steps: steps.last - steps.first + 1  # noqa: E731
+    con_rows = 0
+    for b, n in ((constraints.states, nx), (constraints.inputs, nu), (constraints.outputs, ny), (constraints.delta_u, nu)):
+        if b is not None:
+            con_rows += 2 * n * n_steps(b.steps)
+    for poly in constraints.polytopes:
+        con_rows += len(poly.e) * n_steps(poly.steps)
+    for mode in getattr(model, "modes", ()):
+        con_rows += len(mode.e) * N
+    slacks = slack_rows = 0
+    if objective.norm != 2:
+        terms = [(pen.weight, n_steps(pen.steps)) for pen in (objective.states, objective.outputs, objective.inputs,
+                                                             objective.delta_u) if pen is not None]
+        if objective.terminal is not None:
+            terms.append((objective.terminal, 1))
+        for W, k in terms:
+            m = np.shape(W)[0]
+            slacks += k * (m if objective.norm == 1 else 1)
+            slack_rows += 2 * k * m
+    n_z = N * nu + slacks
+    cols = n_z + n_theta
+    entries = max((N + 1) * (nx + ny + nu) * cols, (con_rows + slack_rows) * cols, n_z * n_z)
+    if entries > MAX_PROGRAM_ENTRIES:
+        raise ctx.err(("horizon",), f"the condensed program would be too large (about {entries:.2g} matrix entries with N = {N}, "
+                                    f"n_x = {nx}, n_u = {nu}, n_y = {ny}, {n_theta} parameters, {slacks} slacks, {con_rows + slack_rows} "
+                                    f"constraint rows; the limit is {MAX_PROGRAM_ENTRIES:.2g}): shorten the horizon or shrink the problem")
+
+
 def _constants(ctx, raw):
     if raw is None:
         return
@@ -267,4 +337,4 @@ def _constants(ctx, raw):
             raise ctx.err(p, f"{k!r} is reserved (reserved names: {', '.join(sorted(RESERVED_CONSTANTS))})")
         if keyword.iskeyword(k):
             raise ctx.err(p, f"{k!r} is a Python keyword and cannot be used in expressions")
-        ctx.names[k] = _number(ctx, v, p)
+        ctx.names[k] = _number(ctx, v, p, bounded=False)

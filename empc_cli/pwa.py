@@ -27,6 +27,9 @@ before inputs; then the ``polytopes`` rows in order. Infinite sides are dropped.
   coverage search (a recursive set difference) gives up silently after
   :data:`MAX_LPS` LPs (coverage then unproven, not refuted).
 
+The domains of all modes together have at most :data:`MAX_DOMAIN_ROWS` rows
+(bounds the size of those LPs; their number is bounded by :data:`MAX_LPS`).
+
 LPs are solved with ``scipy.optimize.linprog(method="highs")``.
 """
 
@@ -40,12 +43,13 @@ import numpy as np
 from .arrays import freeze
 from .errors import ProblemFileError
 from .problem import Mode, PWAModel
-from .schema import _as_list, _check_keys, _describe, _is_seq, _mapping, _matrix, _name, _vector
-from .sections import _polytope_rows
+from .schema import _as_list, _check_gain, _check_keys, _describe, _is_seq, _mapping, _matrix, _name, _vector
+from .sections import _check_implicit_size, _polytope_rows
 
 MAX_MODES = 64
 MAX_COMBINATIONS = 256
 MAX_LPS = 5_000  # budget per check (overlaps: slices × pairs; coverage: set-difference nodes)
+MAX_DOMAIN_ROWS = 1_000  # rows Ex x + Eu u ≤ e of all mode domains together (bounds the LP sizes)
 CHEBYSHEV_TOL = 1e-9
 
 _MODE_KEYS = ("name", "A", "B", "f", "C", "D", "domain")
@@ -69,6 +73,7 @@ def _modes(ctx, raw, path):
     if len(items) > MAX_MODES:
         raise ctx.err(path, f"at most {MAX_MODES} modes, got {len(items)}")
     modes, names = [], []
+    rows = 0
     nx = nu = ny = None
     c_given = None
     for i, item in enumerate(items):
@@ -84,6 +89,7 @@ def _modes(ctx, raw, path):
             if A.shape[0] != A.shape[1]:
                 raise ctx.err(p + ("A",), f"expected a square matrix, got {A.shape[0]}×{A.shape[1]}")
             nx = A.shape[0]
+        _check_gain(ctx, A, p + ("A",))
         B = _matrix(ctx, m["B"], p + ("B",), nx, nu)
         nu = B.shape[1]
         has_c = m.get("C") is not None
@@ -95,9 +101,14 @@ def _modes(ctx, raw, path):
             raise ctx.err(p + ("C",), "required: model.modes[0] gives C; give C in every mode or in none")
         C = _matrix(ctx, m["C"], p + ("C",), ny, nx) if has_c else np.eye(nx)
         ny = C.shape[0]
+        if m.get("D") is None:
+            _check_implicit_size(ctx, p + ("D",), ny, nu, "D (zero when omitted)")
         D = np.zeros((ny, nu)) if m.get("D") is None else _matrix(ctx, m["D"], p + ("D",), ny, nu)
         f = np.zeros(nx) if m.get("f") is None else _vector(ctx, m["f"], p + ("f",), nx)
         Ex, Eu, e = _domain(ctx, m["domain"], p + ("domain",), nx, nu)
+        rows += e.size
+        if rows > MAX_DOMAIN_ROWS:
+            raise ctx.err(p + ("domain",), f"too many domain rows ({rows} in modes 1..{i + 1}; the limit is {MAX_DOMAIN_ROWS} for all modes together)")
         modes.append(Mode(*(freeze(np.ascontiguousarray(a)) for a in (A, B, f, C, D, Ex, Eu, e)), name=name))
     return tuple(modes), bool(c_given)
 

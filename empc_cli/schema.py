@@ -29,6 +29,14 @@ from .problem import StepRange
 
 MAX_MATRIX_ENTRIES = 1_000_000
 MAX_NAME_LENGTH = 64
+#: Largest magnitude of a finite number in a problem (beyond ~1e15 adding 1 is lost to
+#: rounding, and the condensed QP/LP would overflow or be meaningless). Constants are exempt.
+MAX_ABS_NUMBER = 1e15
+#: Largest entry of A^k, k = 1..N (the prediction x_k = A^k x_0 + ...): beyond it the
+#: condensed program's entries (≈ squares of these) would overflow or lose all accuracy.
+MAX_PREDICTION_GAIN = 1e50
+#: Above this n_x the powers of A are only bounded by ‖A‖∞^N (computing them would be too slow).
+MAX_GAIN_CHECK_STATES = 256
 NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 SYM_TOL = 1e-9
 PSD_TOL = 1e-10
@@ -129,7 +137,9 @@ def _check_keys(ctx, m, path, allowed, required=()):
             raise ctx.err(path + (k,), "required")
 
 
-def _number(ctx, v, path, allow_inf=False) -> float:
+def _number(ctx, v, path, allow_inf=False, bounded=True) -> float:
+    """A finite number (±inf too with ``allow_inf``) of magnitude at most :data:`MAX_ABS_NUMBER`
+    (any finite one when not ``bounded``), from a number or an expression string."""
     if isinstance(v, (bool, np.bool_)):
         raise ctx.err(path, f"expected a number, got {_describe(v)}")
     if isinstance(v, (int, np.integer)):
@@ -150,6 +160,8 @@ def _number(ctx, v, path, allow_inf=False) -> float:
         raise ctx.err(path, "NaN is not allowed")
     if math.isinf(x) and not allow_inf:
         raise ctx.err(path, "must be finite (inf is only allowed in min/max bounds)")
+    if bounded and math.isfinite(x) and abs(x) > MAX_ABS_NUMBER:
+        raise ctx.err(path, f"expected a number of magnitude at most {MAX_ABS_NUMBER:g}, got {x:g}")
     return x
 
 
@@ -216,7 +228,7 @@ def _weight(ctx, v, path, n):
     if _is_seq(v) and len(v) > 0 and _is_seq(_as_list(v[0])):
         W = _matrix(ctx, v, path, n, n)
     elif _is_seq(v):
-        _check_size(ctx, path, len(v))
+        _check_size(ctx, path, len(v) * len(v))  # the diagonal of an n×n matrix
         if len(v) != n:
             raise ctx.err(path, f"expected {n}×{n} (or {n} diagonal entries, or a scalar), got a list of {len(v)}")
         W = np.diag([_number(ctx, x, path + (i,)) for i, x in enumerate(v)])
@@ -251,7 +263,7 @@ def _linear_weight(ctx, v, path, n, what="weight"):
         if W.shape[1] != n:
             raise ctx.err(path, f"expected an m×{n} matrix (any number of rows m), got {W.shape[0]}×{W.shape[1]}")
     elif _is_seq(v):
-        _check_size(ctx, path, len(v))
+        _check_size(ctx, path, len(v) * len(v))  # the diagonal of an n×n matrix
         if len(v) != n:
             raise ctx.err(path, f"expected an m×{n} matrix (or {n} diagonal entries, or a scalar), got a list of {len(v)}")
         W = np.diag([_number(ctx, x, path + (i,)) for i, x in enumerate(v)])
@@ -265,6 +277,28 @@ def _linear_weight(ctx, v, path, n, what="weight"):
     if not math.isfinite(amax) or amax > 1e150:
         raise ctx.err(path, "entries too large")
     return W
+
+
+def _check_gain(ctx, A, path):
+    """Refuse a state matrix whose powers A^k, k = 1..N, get entries above :data:`MAX_PREDICTION_GAIN`.
+
+    Cheap when ‖A‖∞^N is small enough (the entries of A^k are at most ‖A‖∞^k);
+    otherwise the powers are computed (for n_x ≤ :data:`MAX_GAIN_CHECK_STATES`).
+    """
+    N = ctx.N
+    norm = float(np.max(np.sum(np.abs(A), axis=1)))
+    if norm <= 1.0 or N * math.log10(norm) <= math.log10(MAX_PREDICTION_GAIN) or A.shape[0] > MAX_GAIN_CHECK_STATES:
+        return
+    P = np.eye(A.shape[0])
+    with np.errstate(all="ignore"):
+        for k in range(1, N + 1):
+            P = P @ A
+            g = float(np.max(np.abs(P)))
+            if not g <= MAX_PREDICTION_GAIN:  # also NaN
+                raise ctx.err(path, f"A^{k} has entries up to {g:.3g} (the limit is {MAX_PREDICTION_GAIN:g} for k ≤ N = {N}): "
+                                    "the predictions over the horizon would overflow; shorten the horizon or rescale the model")
+            if g == 0.0:
+                return
 
 
 def _name(ctx, v, path) -> str:
@@ -286,5 +320,5 @@ def _steps(ctx, m, path, default, hi, hi_label) -> StepRange:
     first = _integer(ctx, v[0], p + (0,), "an integer step")
     last = _integer(ctx, v[1], p + (1,), "an integer step")
     if not (0 <= first <= last <= hi):
-        raise ctx.err(p, f"must satisfy 0 ≤ first ≤ last ≤ {hi_label} = {hi}, got [{first}, {last}]")
+        raise ctx.err(p, f"must satisfy 0 ≤ first ≤ last ≤ {hi_label} = {hi}, got [{_describe(first)}, {_describe(last)}]")
     return StepRange(first, last)

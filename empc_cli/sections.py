@@ -33,8 +33,10 @@ from .problem import (
     StepRange,
 )
 from .schema import (
+    MAX_MATRIX_ENTRIES,
     PSD_TOL,
     _as_list,
+    _check_gain,
     _check_keys,
     _describe,
     _is_seq,
@@ -48,7 +50,10 @@ from .schema import (
     _weight,
 )
 
-UNIT_RE = re.compile(r"[^\"'\\\x00-\x1f\x7f]{0,40}\Z")
+#: A unit: at most 40 printable characters, no quotes or backslashes. Excluded besides the C0
+#: controls: DEL and the C1 controls (NEL), zero-width and bidirectional formatting
+#: characters, the line/paragraph separators U+2028/U+2029 and the BOM.
+UNIT_RE = re.compile(r"[^\"'\\\x00-\x1f\x7f-\x9f\u200b-\u200f\u2028-\u202e\u2060-\u206f\ufeff]{0,40}\Z")
 
 _MODEL_KEYS = ("sampling_time", "A", "B", "C", "D", "f", "modes", "states", "inputs", "outputs")
 _MODEL_LTI_REQUIRED = ("A", "B")  # without modes
@@ -137,15 +142,24 @@ def _model(ctx, raw):
     nx = A.shape[0]
     if A.shape[1] != nx:
         raise ctx.err(path + ("A",), f"expected a square matrix, got {A.shape[0]}×{A.shape[1]}")
+    _check_gain(ctx, A, path + ("A",))
     B = _matrix(ctx, m["B"], path + ("B",), nx, None)
     nu = B.shape[1]
     C = None if m.get("C") is None else _matrix(ctx, m["C"], path + ("C",), None, nx)
     ny = nx if C is None else C.shape[0]
+    if m.get("D") is None:
+        _check_implicit_size(ctx, path + ("D",), ny, nu, "D (zero when omitted)")
     D = None if m.get("D") is None else _matrix(ctx, m["D"], path + ("D",), ny, nu)
     f = None if m.get("f") is None else _vector(ctx, m["f"], path + ("f",), nx)
     sn, su, un, uu, kinds, yn, yu = _model_names(ctx, m, path, nx, nu, ny, C is not None)
     model = LTIModel.create(A, B, C, D, f, Ts, sn, un, yn)
     return model, {"states": su, "inputs": uu, "outputs": yu}, kinds
+
+
+def _check_implicit_size(ctx, path, rows, cols, what):
+    """An omitted matrix the loader fills in must respect :data:`~empc_cli.schema.MAX_MATRIX_ENTRIES` too."""
+    if rows * cols > MAX_MATRIX_ENTRIES:
+        raise ctx.err(path, f"too large: {what} would be {rows}×{cols} = {rows * cols} entries (the limit is {MAX_MATRIX_ENTRIES})")
 
 
 def _model_names(ctx, m, path, nx, nu, ny, c_given):
@@ -223,6 +237,9 @@ def _polytope_rows(ctx, m, path, nx, nu, what="Ex x_k + Eu u_k ≤ rhs"):
     if m.get("inputs") is not None:
         Eu = _matrix(ctx, m["inputs"], path + ("inputs",), None if Ex is None else Ex.shape[0], nu)
     rows = Ex.shape[0] if Ex is not None else Eu.shape[0]
+    if Ex is None or Eu is None:
+        _check_implicit_size(ctx, path + ("states" if Ex is None else "inputs",), rows, nx if Ex is None else nu,
+                             "the zero block (omitted)")
     Ex = np.zeros((rows, nx)) if Ex is None else Ex
     Eu = np.zeros((rows, nu)) if Eu is None else Eu
     e = _vector(ctx, m["rhs"], path + ("rhs",), rows, broadcast=rows == 1)

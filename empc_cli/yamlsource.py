@@ -3,11 +3,16 @@
 This module is the YAML side of :mod:`empc_cli.loader`:
 
 * :func:`read_source` reads a problem file, enforcing the size limit
-  (:data:`MAX_FILE_BYTES`) and UTF-8 decoding;
+  (:data:`MAX_FILE_BYTES`), UTF-8 decoding and that the file is a regular
+  file (a FIFO or a device is refused without being read, so nothing blocks);
 * :func:`compose_text` composes the YAML text with a safe loader that rejects
-  anchors and aliases, duplicate keys and non-core tags, and turns the node
+  anchors and aliases, more than :data:`MAX_YAML_NODES` values, nesting deeper
+  than :data:`MAX_DEPTH`, duplicate keys and non-core tags, and turns the node
   tree into plain ``dict``/``list``/scalar data while recording the line of
   every key path in the returned error context (:class:`~empc_cli.schema._Ctx`).
+  The limits are checked while the events stream in, so a hostile file is
+  refused before its node tree is built. The YAML events come from libyaml
+  when PyYAML has it (about 5× faster), else from PyYAML's pure-Python parser.
 
 Errors are raised as :class:`~empc_cli.errors.ProblemFileError`. Building a
 :class:`~empc_cli.problem.Problem` from the data is left to the loader.
@@ -15,33 +20,65 @@ Errors are raised as :class:`~empc_cli.errors.ProblemFileError`. Building a
 
 from __future__ import annotations
 
+import errno
 import os
 import re
+import stat
 
 import yaml
+from yaml.composer import Composer
+from yaml.constructor import SafeConstructor
+from yaml.resolver import Resolver
 
 from .errors import ProblemFileError
 from .schema import _Ctx, _render_path, _short
 
 MAX_FILE_BYTES = 1_000_000
+#: Deepest nesting of lists/mappings (the top-level mapping is level 0).
 MAX_DEPTH = 64
+#: Most YAML values (scalars, lists and mappings, keys included) in one file.
+MAX_YAML_NODES = 100_000
 
 #: The top-level keys that make a YAML file an empc problem (see :func:`looks_like_problem`).
 PROBLEM_MARKER_KEYS = ("model", "horizon", "parameters")
 _TOP_KEY_RE = re.compile(r"""^(?:"|')?([A-Za-z_]\w*)(?:"|')?[ \t]*:(?:[ \t]|$)""", re.M)
 
 
+_OPEN_FLAGS = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def _open_regular(file):
+    """``(fd, size)`` of the regular file ``file``, opened for reading; OSError for anything else.
+
+    The file is opened non-blocking, so that opening a FIFO without a writer
+    returns at once, and then refused unless it is a regular file (FIFOs and
+    devices such as ``/dev/zero`` could block or never end).
+    """
+    fd = os.open(file, _OPEN_FLAGS)
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a regular file")
+            raise OSError(errno.EINVAL, f"it is {kind}, not a regular file" if kind.startswith("a ") else kind)
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, st.st_size
+
+
 def read_source(file: str) -> tuple[bytes, str]:
     """Read the problem file ``file``; return its bytes and its decoded text.
 
-    Raises :class:`ProblemFileError` when the file cannot be read, is larger
-    than :data:`MAX_FILE_BYTES` or is not valid UTF-8.
+    Raises :class:`ProblemFileError` when the file cannot be read, is not a
+    regular file, is larger than :data:`MAX_FILE_BYTES` or is not valid UTF-8.
     """
     try:
-        size = os.stat(file).st_size
-        if size > MAX_FILE_BYTES:
-            raise ProblemFileError(file, "", f"file too large ({size} bytes; the limit is {MAX_FILE_BYTES})")
-        with open(file, "rb") as fh:
+        fd, size = _open_regular(file)
+        with os.fdopen(fd, "rb") as fh:
+            if size > MAX_FILE_BYTES:
+                raise ProblemFileError(file, "", f"file too large ({size} bytes; the limit is {MAX_FILE_BYTES})")
             data = fh.read(MAX_FILE_BYTES + 1)
     except ProblemFileError:
         raise
@@ -71,7 +108,8 @@ def looks_like_problem(file) -> bool:
     cannot be read counts as a problem, so that the loader reports why.
     """
     try:
-        with open(file, "rb") as fh:
+        fd, _size = _open_regular(file)
+        with os.fdopen(fd, "rb") as fh:
             text = fh.read(MAX_FILE_BYTES + 1).decode("utf-8", "replace")
     except OSError:
         return True
@@ -97,14 +135,85 @@ class _AliasFound(Exception):
         self.mark = mark
 
 
-class _Loader(yaml.SafeLoader):
-    """Composes nodes only; any anchor or alias aborts (no alias bombs)."""
+class _LimitExceeded(Exception):
+    def __init__(self, mark, path, message):
+        self.mark = mark
+        self.path = path
+        self.message = message
+
+
+class _GuardedComposer(Composer):
+    """Composes nodes only; any anchor or alias aborts (no alias bombs), and so
+    do more than :data:`MAX_YAML_NODES` nodes or nesting deeper than :data:`MAX_DEPTH`
+    (checked as the events arrive, before the rest of the file is read)."""
+
+    def __init__(self):
+        super().__init__()
+        self._nodes = 0
+        self._depth = 0  # collections being composed (the top-level one is level 0, depth 1)
+        self._path = []  # their key path, for messages
 
     def compose_node(self, parent, index):
         event = self.peek_event()
         if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
             raise _AliasFound(event.start_mark)
-        return super().compose_node(parent, index)
+        # Composer passes the item index in a sequence, the key node in a mapping, None for a key
+        if isinstance(index, int):
+            part = (index,)
+        elif isinstance(index, yaml.ScalarNode):
+            part = (index.value,)
+        else:
+            part = ()
+        self._nodes += 1
+        if self._nodes > MAX_YAML_NODES:
+            raise _LimitExceeded(event.start_mark, tuple(self._path) + part,
+                                 f"too many YAML values (the limit is {MAX_YAML_NODES})")
+        if not isinstance(event, yaml.CollectionStartEvent):
+            return super().compose_node(parent, index)
+        self._depth += 1
+        self._path.extend(part)
+        try:
+            if self._depth > MAX_DEPTH + 1:
+                raise _LimitExceeded(event.start_mark, tuple(self._path), f"structure nested too deeply (more than {MAX_DEPTH} levels)")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+            del self._path[len(self._path) - len(part):]
+
+
+class _PyLoader(yaml.reader.Reader, yaml.scanner.Scanner, yaml.parser.Parser, _GuardedComposer,
+                SafeConstructor, Resolver):
+    """PyYAML's pure-Python parser with the guarded composer."""
+
+    positions_are_bytes = False
+
+    def __init__(self, stream):
+        yaml.reader.Reader.__init__(self, stream)
+        yaml.scanner.Scanner.__init__(self)
+        yaml.parser.Parser.__init__(self)
+        _GuardedComposer.__init__(self)
+        SafeConstructor.__init__(self)
+        Resolver.__init__(self)
+
+
+try:
+    from yaml._yaml import CParser as _CParser
+except ImportError:  # PyYAML without libyaml
+    _Loader = _PyLoader
+else:
+
+    class _CLoader(_GuardedComposer, _CParser, SafeConstructor, Resolver):
+        """libyaml's parser (events) with the guarded composer (in Python, first in the MRO)."""
+
+        positions_are_bytes = True  # ReaderError.position is a byte offset into the UTF-8 text
+
+        def __init__(self, stream):
+            _CParser.__init__(self, stream)
+            _GuardedComposer.__init__(self)
+            SafeConstructor.__init__(self)
+            Resolver.__init__(self)
+
+    _Loader = _CLoader
 
 
 _STR = "tag:yaml.org,2002:str"
@@ -133,19 +242,27 @@ def compose_text(text: str, file: str):
             node = loader.get_single_node()
         except _AliasFound as exc:
             raise ProblemFileError(file, "", "anchors and aliases are not allowed", exc.mark.line + 1) from None
+        except _LimitExceeded as exc:
+            raise ProblemFileError(file, _render_path(exc.path), exc.message, exc.mark.line + 1) from None
         except yaml.MarkedYAMLError as exc:
             mark = exc.problem_mark or exc.context_mark
             parts = [p for p in (exc.context, exc.problem) if p]
             msg = " ".join(("YAML syntax error: " + ", ".join(parts)).split()) if parts else "YAML syntax error"
             raise ProblemFileError(file, "", msg, mark.line + 1 if mark is not None else None) from None
         except yaml.reader.ReaderError as exc:
-            line = text.count("\n", 0, exc.position) + 1 if isinstance(exc.position, int) else None
+            line = None
+            if isinstance(exc.position, int):
+                before = text.encode("utf-8", "surrogatepass")[: exc.position] if _Loader.positions_are_bytes else text[: exc.position]
+                line = before.count(b"\n" if isinstance(before, bytes) else "\n") + 1
             msg = f"unacceptable character #x{exc.character:04x} ({exc.reason})" if isinstance(exc.character, int) else exc.reason
             raise ProblemFileError(file, "", " ".join(str(msg).split()), line) from None
         except yaml.YAMLError as exc:
             raise ProblemFileError(file, "", " ".join(f"YAML error: {exc}".split())) from None
         except RecursionError:
             raise ProblemFileError(file, "", "YAML structure nested too deeply") from None
+        except UnicodeEncodeError as exc:  # a lone surrogate in text given as str (libyaml reads UTF-8)
+            line = text.count("\n", 0, exc.start) + 1
+            raise ProblemFileError(file, "", f"not valid Unicode text (lone surrogate U+{ord(text[exc.start]):04X})", line) from None
         if node is None:
             raise ProblemFileError(file, "", "the file is empty (expected a mapping with model:, objective:, horizon:, parameters:)", 1)
         ctx = _Ctx(file, {})
@@ -160,15 +277,17 @@ def _node_to_data(node, path, ctx, loader, depth):
     line = node.start_mark.line + 1
     ctx.lines.setdefault(path, line)
     if depth > MAX_DEPTH:
-        raise ctx.err(path, "structure nested too deeply")
+        raise ctx.err(path, f"structure nested too deeply (more than {MAX_DEPTH} levels)")
     if isinstance(node, yaml.ScalarNode):
         if node.tag == _STR or node.tag == "tag:yaml.org,2002:timestamp":
             return node.value
         if node.tag in _SCALAR_TAGS:
             try:
                 return loader.construct_object(node, deep=True)
-            except (ValueError, OverflowError, yaml.YAMLError):
-                raise ctx.err(path, f"cannot read the number {_short(node.value)}") from None
+            except (ValueError, OverflowError, KeyError, IndexError, yaml.YAMLError):
+                # e.g. ``!!int ""`` or ``!!bool maybe``: PyYAML's constructors raise IndexError/KeyError there
+                what = "boolean" if node.tag.endswith(":bool") else "number"
+                raise ctx.err(path, f"cannot read the {what} {_short(node.value)}") from None
         raise ctx.err(path, f"unsupported YAML tag {_short(node.tag)}")
     if isinstance(node, yaml.SequenceNode):
         if node.tag != _SEQ:

@@ -73,3 +73,14 @@ def test_enum_parallel_identical():
     for a, b in zip(serial.regions, parallel.regions):
         np.testing.assert_array_equal(a.H, b.H)
         np.testing.assert_array_equal(a.K, b.K)
+
+
+def test_enum_refuses_too_many_sequences(monkeypatch):
+    import empc_backend_enum
+
+    from empc_cli.errors import BackendError
+
+    monkeypatch.setattr(empc_backend_enum, "MAX_SEQUENCES", 4)
+    backend = default_registry().get("backend", "enum")
+    with pytest.raises(BackendError, match=r"enum: more than 4 feasible mode sequences \(of 8\)"):
+        backend.solve(family(), SolveOptions())

@@ -75,6 +75,11 @@ def _solve_leaf(shared, sequence):
     return regions, result.stats
 
 
+#: Most feasible sequences the backend solves; beyond, the problem is refused (one line) before
+#: any is solved: each sequence is an mpLP/mpQP of its own.
+MAX_SEQUENCES = 65_536
+
+
 class EnumBackend:
     """Mode-sequence enumeration with prefix pruning; see the module docstring."""
 
@@ -95,6 +100,10 @@ class EnumBackend:
             k = len(prefix)
             if k == N:
                 leaves.append(prefix)
+                if len(leaves) > MAX_SEQUENCES:
+                    raise BackendError(f"enum: more than {MAX_SEQUENCES} feasible mode sequences (of "
+                                       f"{int(np.prod([len(c) for c in family.choices]))}); shorten the horizon or "
+                                       f"reduce the discrete choices")
                 continue
             for c in reversed(range(len(family.choices[k]))):
                 nxt = prefix + (c,)

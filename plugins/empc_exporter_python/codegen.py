@@ -55,6 +55,7 @@ import textwrap
 import numpy as np
 
 from empc_cli import __version__ as EMPC_GENERATOR_VERSION
+from empc_cli.errors import PluginError
 from empc_cli.partition import region_arrays
 
 TIEBREAKS = ("first-region", "obj")
@@ -97,15 +98,27 @@ def sanitize(text) -> str:
     return _UNSAFE.sub("", str(text))
 
 
+#: Module names the generated ``<name>.py`` must not take: importing it from out/
+#: would shadow the module the generated code itself imports.
+SHADOWED_MODULES = frozenset({"numpy", "math"})
+
+
+class ExportNameError(PluginError, ValueError):
+    """The problem name cannot be the generated module's function name (exit 2, one line)."""
+
+
 def check_name(name) -> str:
     """Validate the problem name used as the module's function name; return it."""
     if not isinstance(name, str) or not name.isidentifier() or not name.isascii():
-        raise ValueError(f"python exporter: problem name {name!r} is not a valid (ASCII) Python identifier")
+        raise ExportNameError(f"python exporter: problem name {name!r} is not a valid (ASCII) Python identifier")
     if keyword.iskeyword(name):
-        raise ValueError(f"python exporter: problem name {name!r} is a Python keyword")
+        raise ExportNameError(f"python exporter: problem name {name!r} is a Python keyword")
     if name in RESERVED or (name.startswith("__") and name.endswith("__")):
-        raise ValueError(f"python exporter: problem name {name!r} clashes with a name the generated module "
-                         f"defines or uses; rename the problem")
+        raise ExportNameError(f"python exporter: problem name {name!r} clashes with a name the generated module "
+                              f"defines or uses; rename the problem (the `name:` field)")
+    if name in SHADOWED_MODULES:
+        raise ExportNameError(f"python exporter: problem name {name!r} would make out/{name}.py shadow the "
+                              f"{name} module the generated code imports; rename the problem (the `name:` field)")
     return name
 
 

@@ -1,0 +1,4 @@
+# expect: the file is empty
+   
+
+  

@@ -1,0 +1,3 @@
+# expect: expected a mapping at the top level (model:, objective:, horizon:, parameters:), got a list
+- model
+- horizon
