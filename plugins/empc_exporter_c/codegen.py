@@ -661,23 +661,8 @@ def _functions(fn, up, real, p, M, obj, quadratic, tree=None) -> list:
     if tree is not None:
         out.insert(len(out) - 2, "/* The region scan (the whole search without a tree). */")
     if obj:
-        out += [
-            "    int i, j, best = -1;",
-            f"    {real} best_cost = {zero};",
-            f"    for (i = 0; i < {up}_N_REGIONS; ++i) {{",
-            f"        if ({fn}_contains(theta, i)) {{",
-            f"            const {real} cost = {fn}_cost(theta, i);",
-            "            if (best < 0 || cost < best_cost) {",
-            "                best = i;",
-            "                best_cost = cost;",
-            "            }",
-            "        }",
-            "    }",
-            "    if (best >= 0) {",
-            f"        {fn}_law(theta, best, u);",
-            "        return best;",
-            "    }",
-        ]
+        out += ["    int i, j;"]
+        out += _least_cost(fn, real, zero, f"for (i = 0; i < {up}_N_REGIONS; ++i)", None, "    ")
     else:
         out += [
             "    int i, j;",
@@ -693,6 +678,30 @@ def _functions(fn, up, real, p, M, obj, quadratic, tree=None) -> list:
     if tree is not None:
         out += [""] + _tree_function(fn, up, real, p, obj, nan_fill)
     return out
+
+
+def _least_cost(fn, real, zero, loop: str, region, ind: str) -> list:
+    """The ``obj`` tiebreak over the regions ``loop`` visits (``region``: the index expression, else ``i``):
+    the least-cost containing region, ties to the first; its law is written and returned."""
+    body = [f"{ind}    const int i = {region};"] if region is not None else []
+    return [
+        f"{ind}int best = -1;",
+        f"{ind}{real} best_cost = {zero};",
+        f"{ind}{loop} {{",
+        *body,
+        f"{ind}    if ({fn}_contains(theta, i)) {{",
+        f"{ind}        const {real} cost = {fn}_cost(theta, i);",
+        f"{ind}        if (best < 0 || cost < best_cost) {{",
+        f"{ind}            best = i;",
+        f"{ind}            best_cost = cost;",
+        f"{ind}        }}",
+        f"{ind}    }}",
+        f"{ind}}}",
+        f"{ind}if (best >= 0) {{",
+        f"{ind}    {fn}_law(theta, best, u);",
+        f"{ind}    return best;",
+        f"{ind}}}",
+    ]
 
 
 def _tree_function(fn, up, real, p, obj, nan_fill) -> list:
@@ -739,26 +748,10 @@ def _tree_function(fn, up, real, p, obj, nan_fill) -> list:
         f"    case {LEAF_LIST}:",
     ]
     if obj:
-        out += [
-            "        {",
-            "            int best = -1;",
-            f"            {real} best_cost = {zero};",
-            f"            for (k = {fn}_leaf_offsets[l]; k < {fn}_leaf_offsets[l + 1]; ++k) {{",
-            f"                const int i = {fn}_leaf_cands[k];",
-            f"                if ({fn}_contains(theta, i)) {{",
-            f"                    const {real} cost = {fn}_cost(theta, i);",
-            "                    if (best < 0 || cost < best_cost) {",
-            "                        best = i;",
-            "                        best_cost = cost;",
-            "                    }",
-            "                }",
-            "            }",
-            "            if (best >= 0) {",
-            f"                {fn}_law(theta, best, u);",
-            "                return best;",
-            "            }",
-            "        }",
-        ]
+        out += ["        {"]
+        out += _least_cost(fn, real, zero, f"for (k = {fn}_leaf_offsets[l]; k < {fn}_leaf_offsets[l + 1]; ++k)",
+                           f"{fn}_leaf_cands[k]", " " * 12)
+        out += ["        }"]
     else:
         out += [
             f"        for (k = {fn}_leaf_offsets[l]; k < {fn}_leaf_offsets[l + 1]; ++k) {{",
