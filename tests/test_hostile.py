@@ -433,10 +433,34 @@ RSS_LIMIT = 400 << 20  # the child's peak RSS must stay below this
 WALL_LIMIT = 30.0  # seconds
 
 
+# The child's own peak RSS: VmHWM of its address space, read by the child as it exits. (The
+# rusage of a forked child counts the parent's resident set at fork, which is hundreds of MB
+# late in a full test run.)
+_HWM = """
+import atexit, sys
+def _hwm(path=sys.argv.pop(1)):
+    with open("/proc/self/status") as f:
+        kb = next(int(line.split()[1]) for line in f if line.startswith("VmHWM:"))
+    with open(path, "w") as f:
+        f.write(str(kb * 1024))
+atexit.register(_hwm)
+"""
+
+
+def _measured(args, hwm_file):
+    """``args`` (the empc script or ``python -m empc_cli``) run so that the child records its peak RSS."""
+    rest = args[1:] if not (len(args) > 2 and args[1:3] == ["-m", "empc_cli"]) else args[3:]
+    code = _HWM + "import runpy; sys.argv[0] = 'empc'; runpy.run_module('empc_cli', run_name='__main__', alter_sys=True)"
+    return [sys.executable, "-c", code, str(hwm_file), *rest]
+
+
 def _run_bounded(args, cwd, timeout=2 * WALL_LIMIT):
     """Run ``args`` with RLIMIT_AS = 1 GB; return (exit code, stdout, stderr, seconds, peak RSS in bytes)."""
     def limit():
         resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+
+    hwm_file = cwd / ".hwm"
+    args = _measured(list(map(str, args)), hwm_file)
 
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
                PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
@@ -456,7 +480,9 @@ def _run_bounded(args, cwd, timeout=2 * WALL_LIMIT):
         out, err = fo.read().decode("utf-8", "replace"), fe.read().decode("utf-8", "replace")
     (cwd / ".stdout").unlink()
     (cwd / ".stderr").unlink()
-    return proc.returncode, out, err, seconds, usage.ru_maxrss * 1024
+    rss = int(hwm_file.read_text()) if hwm_file.exists() else usage.ru_maxrss * 1024
+    hwm_file.unlink(missing_ok=True)
+    return proc.returncode, out, err, seconds, rss
 
 
 def _empc_command():
