@@ -6,9 +6,11 @@ region of an :class:`empc_cli.program.MPQP` in original θ units.  The pipeline:
 1. :mod:`.preprocess` — scale θ to [−1, 1]^p, substitute fixed parameters,
    turn zero rows into parameter constraints, merge duplicate rows;
 2. :mod:`.kkt` — affine λ_A(t), μ_I(t), z(t) per candidate (mpLDP with a
-   Cholesky of H when H ≻ 0, null-space QR otherwise);
-3. :mod:`.explore` — visit active sets by single add/remove moves, one LDP
-   feasibility test each (:mod:`.lp`);
+   Cholesky of H when H ≻ 0, null-space QR otherwise); with the LDP form, all
+   neighbours of a set at once by rank-one updates;
+3. :mod:`.explore` — visit active sets by single add/remove moves, at most
+   one LDP feasibility test each (:mod:`.lp`), never adding rows that cannot
+   be active together (:mod:`.pairs`);
 4. :mod:`.regions` — H-representation without redundant rows, the law,
    Chebyshev ball, mapped back to θ.
 
@@ -187,6 +189,8 @@ class MPQPBackend:
             ldp_fallbacks=tester.fallbacks,
             lps=lps.count + tester.calls,
             highs_lps=lps.count,
+            daqp_lps=lps.daqp_lps,
+            ball_fallbacks=lps.ball_fallbacks,
             redundancy_lps=lps.count - lp_before,
             build_seconds=time.perf_counter() - t_build,
             seconds=time.perf_counter() - t_start,

@@ -1,6 +1,6 @@
 """Combinatorial active-set exploration (ALGORITHMS.md (a), [AA24]).
 
-Every candidate active set A is tested once (a hash set of bitmasks):
+Every candidate active set A is tested once (a hash table of bitmasks):
 
 * LICQ broken (|A| > n_z or a tiny Cholesky/QR pivot): no LP, queue A∖{i};
 * optimiser not unique on A (singular reduced Hessian): queue A∪{j} only;
@@ -11,6 +11,33 @@ Lower-dimensional optimal sets are kept as bridges (strict complementarity
 can fail on them) but not stored.  [AA24] shows the optimal LICQ sets are
 connected under single add/remove moves, so starting from one optimal set
 reaches all of them — no facet-to-facet assumption.
+
+Speed (the LDP evaluator; the null-space one takes the plain loop, with
+the same exclusions):
+
+* pairs of rows that can never be active together (:mod:`.pairs`) and rows
+  active nowhere are never added — in MPC problems most pairs are such, and
+  a set holding one is primal infeasible everywhere;
+* an optimal set is factorized once (:meth:`~.kkt.LDPEvaluator.node`); the
+  region rows of all its unseen neighbours come from that solve in one numpy
+  batch: A∖{i} by downdating, A∪{j} by bordering, and — when A∪{j} fails
+  LICQ with j in span(A) (always when |A| = n_z) — the swaps A∪{j}∖{i} by a
+  rank-one change of basis.  Only neighbours that turn out optimal are
+  factorized themselves, to be expanded in turn, so update errors never
+  accumulate; pivots too small for an update are decided by the per-set
+  Cholesky rule as before;
+* a neighbour is EMPTY without a solve when a row is negative on all of the
+  (slack-relaxed) box — ‖G_r‖₁ (1 + slack) < −g_r − slack — which includes
+  the zero rows with a negative constant; the rest take one LDP test
+  (:class:`~.lp.FeasibilityTest`), two if non-empty;
+* which sets the box certificate proved EMPTY is kept: it proves rows of the
+  stored regions redundant without a solve (:meth:`Explorer.redundant_rows`).
+  A solver's "infeasible" is not used that way: DAQP can give it for a
+  degenerate (nearly parallel, thin) system that is not empty.
+
+Every set is still classified at most once and by the plain loop's rules;
+only which parent first reaches a set (and so the rounding of its rows)
+depends on the visiting order, which is fixed: the output is deterministic.
 """
 
 from __future__ import annotations
@@ -21,12 +48,25 @@ from collections import deque
 import daqp
 import numpy as np
 
-from .kkt import LICQ_FAIL, NONUNIQUE
+from .kkt import LICQ_FAIL, NONUNIQUE, _chol
 from .lp import EMPTY, FULL, LOWDIM
-from .preprocess import _unit_rows
+from .pairs import IMPOSSIBLE, CoActivity
+from .preprocess import ZERO_ROW, _unit_rows
 
 #: How often (in candidates) the progress callback is called.
 PROGRESS_EVERY = 25
+#: Bordered pivots below this are re-decided by a fresh Cholesky (the old
+#: per-candidate rule); update formulas divide by the pivot, so they are only
+#: used well above it.
+SMALL_PIVOT = 1e-8
+#: Pivots at most this are exact dependences (rounding level): their dependent
+#: rows come from the bordered solve instead of an SVD.
+EXACT_DEPENDENCE = 1e-14
+#: :meth:`Explorer._test_phi` status: EMPTY by the explicit box/zero-row
+#: certificate, not by a solver's verdict — only these prove rows redundant
+#: (DAQP can report a degenerate, nearly-parallel system infeasible when it
+#: is not).
+PROVEN_EMPTY = -1
 
 
 class Explorer:
@@ -46,7 +86,8 @@ class Explorer:
         self.slack = slack
         self.max_regions = max_regions
         self.progress = progress
-        self.stats = dict(candidates=0, licq_failures=0, nonunique=0, optimal_lowdim=0, empty=0, seeds=0)
+        self.stats = dict(candidates=0, licq_failures=0, nonunique=0, optimal_lowdim=0, empty=0, seeds=0,
+                          certified_empty=0)
         m = sp.m
         self.bits = [1 << i for i in range(m)]
         # Exclusion masks (ALGORITHMS.md (a)1): parallel rows A_j = s·A_i are
@@ -66,7 +107,14 @@ class Explorer:
                 if abs(phi[0]) > reach + 1e-9:
                     mask |= 1 << int(j)
             self.excl.append(mask)
+        self.excl_mat = np.array([[(mask >> j) & 1 for j in range(m)] for mask in self.excl], dtype=bool).reshape(m, m)
         self.eq_idx = tuple(int(i) for i in np.flatnonzero(sp.eq))
+        self.ineq_idx = np.flatnonzero(~sp.eq)
+        self.co = CoActivity(sp)
+        self._ineq_mask = ~sp.eq
+        self._addable = ~sp.eq  # equalities are in every set already
+        self.batch = hasattr(ev, "add_children")
+        self.full_nodes = {}
 
     # ---------------------------------------------------------------- tests
     def classify(self, act: tuple):
@@ -82,6 +130,77 @@ class Explorer:
         if not ok:
             return EMPTY, None
         return self.tester.test(G, g), (arr, G, g, X)
+
+    def region_rows(self, act: tuple):
+        """(arr, G, g, X, origin) of an active set known to be optimal: unit rows, zero rows settled, no test."""
+        sp = self.sp
+        arr = np.fromiter(act, dtype=np.intp, count=len(act))
+        inact = np.ones(sp.m, bool)
+        inact[arr] = False
+        # which constraint row each region row comes from (the evaluators' order:
+        # λ rows of the active inequalities, then μ rows of the inactive ones; −1: Θ)
+        order = np.concatenate([arr[~sp.eq[arr]], np.flatnonzero(inact)])
+        cached = self.full_nodes.pop(tuple(act), None)
+        if cached is not None:
+            # the factorization made when the set was expanded: X = K_AA⁻¹ d_A,
+            # Phi = (λ | μ) ≥ 0 rows, i.e. exactly the rows ``ev.rows`` would return
+            X, Phi = cached
+            G, g = -Phi[order, 1:], Phi[order, 0]
+        else:
+            status, G, g, X = self.ev.rows(arr)
+            if status != "ok":
+                raise RuntimeError(f"active set {act} was stored but fails {status}")
+        origin = np.concatenate([order, np.full(sp.TG.shape[0], -1)])
+        G, g = np.vstack([G, sp.TG]), np.concatenate([g, sp.Tg])
+        # _unit_rows, keeping track of the rows: zero rows (settled: the set is optimal) go
+        nrm = np.sqrt(np.einsum("rk,rk->r", G, G))
+        keep = nrm > ZERO_ROW * np.maximum(1.0, np.abs(g))
+        nrm = nrm[keep]
+        return arr, G[keep] / nrm[:, None], g[keep] / nrm, X, origin[keep]
+
+    def _test_phi(self, Phi3):
+        """Status (EMPTY, LOWDIM or FULL) of each region {t ∈ Θ : Phi3[c](t) ≥ 0 on the inequality rows}.
+
+        The same rows and zero-row rule as :meth:`classify`; a row that is
+        negative on the whole slack-relaxed box settles EMPTY without a solve.
+        """
+        sp = self.sp
+        slack = self.slack
+        P = Phi3[:, self.ineq_idx, :]
+        G = -P[:, :, 1:]
+        g = P[:, :, 0].copy()
+        nrm = np.sqrt(np.einsum("crk,crk->cr", G, G))
+        zero = nrm <= ZERO_ROW * np.maximum(1.0, np.abs(g))
+        anyzero = zero.any(axis=1)
+        if anyzero.any():
+            nrm[zero] = 1.0
+        G /= nrm[:, :, None]
+        g /= nrm
+        certain = np.abs(G).sum(axis=2) * (1.0 + slack) < -g - slack - 1e-9
+        if anyzero.any():
+            certain = np.where(zero, g < -slack, certain)
+        empty = certain.any(axis=1)
+        self.stats["certified_empty"] += int(empty.sum())
+        live = np.flatnonzero(~empty)
+        out = [PROVEN_EMPTY] * P.shape[0]
+        if not live.size:
+            return out
+        nI, nT = G.shape[1], sp.TG.shape[0]
+        Gb = np.empty((live.size, nI + nT, G.shape[2]))
+        gb = np.empty((live.size, nI + nT))
+        Gb[:, :nI] = G[live]
+        Gb[:, nI:] = sp.TG
+        gb[:, :nI] = g[live]
+        gb[:, nI:] = sp.Tg
+        test = self.tester.test
+        keep = np.ones(nI + nT, bool)
+        for k, c in enumerate(live):
+            if anyzero[c]:
+                keep[:nI] = ~zero[c]
+                out[c] = test(Gb[k][keep], gb[k][keep])
+            else:
+                out[c] = test(Gb[k], gb[k])
+        return out
 
     # ---------------------------------------------------------------- seeds
     def _qp(self, t):
@@ -153,51 +272,178 @@ class Explorer:
         return x[n:]
 
     # ---------------------------------------------------------------- search
+    def _dependent_rows(self, tup):
+        """Rows of a LICQ-violating set that take part in a linear dependence.
+
+        Removing any other row leaves the set dependent, so only these
+        removals can lead to a LICQ set (each removal lowers the nullity by
+        one). Without this, degenerate vertices (many rows active at once,
+        e.g. slack rows of 1/∞-norm costs) make the subset lattice explode.
+        """
+        rows = self.sp.A[list(tup)]
+        if rows.shape[1] == 0:
+            return set(tup)
+        u, sv, _ = np.linalg.svd(rows, full_matrices=True)
+        tol = max(rows.shape) * np.finfo(float).eps * (sv[0] if sv.size else 0.0) * 1e3
+        rank = int(np.sum(sv > max(tol, 1e-10)))
+        null = u[:, rank:]
+        if null.shape[1] == 0:  # numerically independent (pivot test was stricter): all removals
+            return set(tup)
+        support = np.linalg.norm(null, axis=1) > 1e-9
+        return {i for i, keep in zip(tup, support) if keep}
+
+    def _superset_rows(self, tup, mask):
+        """Rows j that may be added to ``tup``: not in it, not excluded with any of its rows, not dead."""
+        sp = self.sp
+        act = np.fromiter(tup, dtype=np.intp, count=len(tup))
+        cand = self._addable.copy()
+        cand[act] = False
+        if act.size:
+            cand &= ~self.excl_mat[:, act].any(axis=1)
+            act = act[self._ineq_mask[act]]
+        return np.flatnonzero(self.co.allowed(cand, act))
+
     def run(self):
         """Explore; returns the sorted list of full-dimensional active sets (tuples)."""
         sp = self.sp
         n = sp.n
-        bits, excl = self.bits, self.excl
+        bits = self.bits
         eqset = set(self.eq_idx)
-        allrows = range(sp.m)
         stats = self.stats
         queue = deque()
-        seen = set()
+        seen = self.seen = {}  # mask → True once proven EMPTY (a redundancy certificate for the build)
+        self.full_nodes = {}  # stored set → (X, Phi) of its fresh factorization, for the build
+        found = []
+        batch = self.batch
+        ev = self.ev
+        next_progress = [PROGRESS_EVERY]
 
-        def push(tup, mask):
+        class _Stop(Exception):
+            pass
+
+        def tick(k=1):
+            stats["candidates"] += k
+            if self.progress is not None and stats["candidates"] >= next_progress[0]:
+                next_progress[0] = (stats["candidates"] // PROGRESS_EVERY + 1) * PROGRESS_EVERY
+                self.progress(len(found), len(queue))
+
+        def store(tup):
+            found.append(tup)
+            if self.max_regions is not None and len(found) >= self.max_regions:
+                stats["truncated"] = True
+                raise _Stop
+
+        def push(tup, mask, ready=None):
             if mask not in seen:
-                seen.add(mask)
-                queue.append((tup, mask))
+                seen[mask] = False
+                queue.append((tup, mask, ready))
 
         def push_subsets(tup, mask, only=None):
             for pos, i in enumerate(tup):
                 if i not in eqset and (only is None or i in only):
                     push(tup[:pos] + tup[pos + 1:], mask ^ bits[i])
 
-        def dependent_rows(tup):
-            """Rows of a LICQ-violating set that take part in a linear dependence.
-
-            Removing any other row leaves the set dependent, so only these
-            removals can lead to a LICQ set (each removal lowers the nullity by
-            one). Without this, degenerate vertices (many rows active at once,
-            e.g. slack rows of 1/∞-norm costs) make the subset lattice explode.
-            """
-            rows = sp.A[list(tup)]
-            if rows.shape[1] == 0:
-                return set(tup)
-            u, sv, _ = np.linalg.svd(rows, full_matrices=True)
-            tol = max(rows.shape) * np.finfo(float).eps * (sv[0] if sv.size else 0.0) * 1e3
-            rank = int(np.sum(sv > max(tol, 1e-10)))
-            null = u[:, rank:]
-            if null.shape[1] == 0:  # numerically independent (pivot test was stricter): all removals
-                return set(tup)
-            support = np.linalg.norm(null, axis=1) > 1e-9
-            return {i for i, keep in zip(tup, support) if keep}
-
         def push_supersets(tup, mask):
-            for j in allrows:
-                if not (mask & bits[j]) and not (excl[j] & mask):
-                    push(tuple(sorted(tup + (j,))), mask | bits[j])
+            for j in self._superset_rows(tup, mask):
+                j = int(j)
+                push(tuple(sorted(tup + (j,))), mask | bits[j])
+
+        def optimal(tup, mask, status):
+            """Bookkeeping for a set classified LOWDIM or FULL (it is expanded when popped)."""
+            if status == FULL:
+                store(tup)
+            else:
+                stats["optimal_lowdim"] += 1
+
+        def expand(tup, mask, nd):
+            """Classify every unseen neighbour of the optimal LICQ set ``tup`` in one batch."""
+            self.co.mark_possible([i for i in tup if i not in eqset])
+            kids, blocks = [], []
+            # A∖{i}
+            pos = []
+            for k, i in enumerate(tup):
+                cm = mask ^ bits[i]
+                if i not in eqset and cm not in seen:
+                    seen[cm] = False
+                    pos.append(k)
+                    kids.append((tup[:k] + tup[k + 1:], cm))
+            if pos:
+                tick(len(pos))
+                blocks.append(ev.remove_children(nd, np.asarray(pos, np.intp)))
+            # A∪{j}
+            J = [int(j) for j in self._superset_rows(tup, mask) if (mask | bits[j]) not in seen] if len(tup) <= n else []
+            if J:
+                for j in J:
+                    seen[mask | bits[j]] = False
+                tick(len(J))
+                piv, Phi3 = ev.add_children(nd, np.asarray(J, np.intp))
+                ok = piv >= SMALL_PIVOT
+                sw_pos, sw_j, sw_kids = [], [], []
+                exact = []
+                for c in np.flatnonzero(~ok):
+                    j = J[c]
+                    ct = tuple(sorted(tup + (j,)))
+                    if Phi3 is not None:
+                        # small bordered pivot: decide LICQ by the fresh factorization a
+                        # popped set would get, and take its rows from there if it passes
+                        cnd = ev.node(np.asarray(ct, np.intp))
+                        if cnd is not None:
+                            Phi3[c] = cnd["Phi"]
+                            ok[c] = True
+                            continue
+                    stats["licq_failures"] += 1
+                    if piv[c] > EXACT_DEPENDENCE:  # nearly, not exactly, dependent: the SVD decides
+                        push_subsets(ct, mask | bits[j], self._dependent_rows(ct))
+                    else:
+                        exact.append(c)
+                # exact dependence: the swaps A∖{i}∪{j} keep span(A), so their
+                # rows follow from this node too (no factorization each)
+                supp = ev.add_supports(nd, np.asarray([J[c] for c in exact], np.intp)) if exact else None
+                for q, c in enumerate(exact):
+                    j = J[c]
+                    ct = tuple(sorted(tup + (j,)))
+                    cm = mask | bits[j]
+                    for k in np.flatnonzero(supp[:, q]):
+                        r = tup[k]
+                        if r in eqset:
+                            continue
+                        sm = cm ^ bits[r]
+                        if sm in seen:
+                            continue
+                        seen[sm] = False
+                        st_tup = tuple(x for x in ct if x != r)
+                        if _chol_ok(st_tup):
+                            sw_pos.append(k)
+                            sw_j.append(j)
+                            sw_kids.append((st_tup, sm))
+                        else:
+                            queue.append((st_tup, sm, None))  # LICQ fails: handled as a popped set
+                idx = np.flatnonzero(ok)
+                if idx.size:
+                    blocks.append(Phi3[idx])
+                    kids += [(tuple(sorted(tup + (J[c],))), mask | bits[J[c]]) for c in idx]
+                if sw_pos:
+                    tick(len(sw_pos))
+                    _, Ps = ev.swap_children(nd, np.asarray(sw_pos, np.intp), np.asarray(sw_j, np.intp))
+                    blocks.append(Ps)
+                    kids += sw_kids
+            if not blocks:
+                return
+            Phi_all = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
+            for (ct, cm), st in zip(kids, self._test_phi(Phi_all)):
+                if st <= EMPTY:
+                    stats["empty"] += 1
+                    seen[cm] = st == PROVEN_EMPTY
+                else:
+                    optimal(ct, cm, st)
+                    queue.append((ct, cm, st))
+
+        K = getattr(ev, "K", None)
+
+        def _chol_ok(t):
+            """The per-candidate LICQ rule (Cholesky pivot of K_AA) of a popped set."""
+            a = np.asarray(t, np.intp)
+            return _chol(K.take(a, axis=0).take(a, axis=1)) is not None
 
         for tup in self.seed_sets():
             mask = 0
@@ -205,36 +451,109 @@ class Explorer:
                 mask |= bits[i]
             push(tup, mask)
 
-        found = []
         t0 = time.perf_counter()
-        while queue:
-            tup, mask = queue.popleft()
-            stats["candidates"] += 1
-            if self.progress is not None and stats["candidates"] % PROGRESS_EVERY == 0:
-                self.progress(len(found), len(queue))
-            status, _ = self.classify(tup)
-            if status == LICQ_FAIL:
-                stats["licq_failures"] += 1
-                push_subsets(tup, mask, dependent_rows(tup))
-            elif status == NONUNIQUE:
-                stats["nonunique"] += 1
-                if len(tup) < n:
-                    push_supersets(tup, mask)
-            elif status == EMPTY:
-                stats["empty"] += 1
-            else:
-                push_subsets(tup, mask)
-                if len(tup) <= n:
-                    push_supersets(tup, mask)
-                if status == FULL:
-                    found.append(tup)
-                    if self.max_regions is not None and len(found) >= self.max_regions:
-                        stats["truncated"] = True
-                        break
+        try:
+            while queue:
+                tup, mask, ready = queue.popleft()
+                if ready is None:
+                    tick()
+                if not batch:
+                    self._generic_step(tup, mask, push_subsets, push_supersets, store)
+                    continue
+                nd = ev.node(np.fromiter(tup, dtype=np.intp, count=len(tup))) if len(tup) <= n else None
+                if ready is None:
+                    if nd is None:
+                        stats["licq_failures"] += 1
+                        push_subsets(tup, mask, self._dependent_rows(tup))
+                        continue
+                    st = self._test_phi(nd["Phi"][None])[0]
+                    if st <= EMPTY:
+                        stats["empty"] += 1
+                        seen[mask] = st == PROVEN_EMPTY
+                        continue
+                    optimal(tup, mask, st)
                 else:
-                    stats["optimal_lowdim"] += 1
+                    st = ready
+                if nd is None:
+                    # classified optimal through an update, but a fresh factorization
+                    # rejects it (borderline pivot): expand it the plain way.
+                    push_subsets(tup, mask)
+                    if len(tup) <= n:
+                        push_supersets(tup, mask)
+                    continue
+                if st == FULL:
+                    self.full_nodes[tup] = (nd["X"], nd["Phi"])
+                expand(tup, mask, nd)
+        except _Stop:
+            pass
         stats["explore_seconds"] = time.perf_counter() - t0
         stats["visited"] = len(seen)
+        stats["coactivity_solves"] = self.co.solves
+        stats["coactivity_highs"] = self.co.highs_solves
+        stats["dead_rows"] = int(self.co.dead.sum())
         if self.progress is not None:
             self.progress(len(found), len(queue))
         return sorted(found)
+
+    def _generic_step(self, tup, mask, push_subsets, push_supersets, store):
+        """One candidate of the plain loop (evaluators without batch updates)."""
+        stats = self.stats
+        n = self.sp.n
+        status, _ = self.classify(tup)
+        if status == LICQ_FAIL:
+            stats["licq_failures"] += 1
+            push_subsets(tup, mask, self._dependent_rows(tup))
+        elif status == NONUNIQUE:
+            stats["nonunique"] += 1
+            if len(tup) < n:
+                push_supersets(tup, mask)
+        elif status == EMPTY:
+            stats["empty"] += 1
+        else:
+            push_subsets(tup, mask)
+            if len(tup) <= n:
+                push_supersets(tup, mask)
+            if status == FULL:
+                store(tup)
+            else:
+                stats["optimal_lowdim"] += 1
+        return status
+
+    # ------------------------------------------------------- build support
+    def redundant_rows(self, act: tuple) -> np.ndarray:
+        """Constraint rows whose region row (λ_i ≥ 0 or μ_j ≥ 0) is strictly redundant in P_act, known without a solve.
+
+        On P_A ∩ {λ_i = 0} the set A∖{i} satisfies KKT, and on P_A ∩ {μ_j = 0}
+        so does A∪{j} (its update formulas give back A's rows there, and
+        λ_j = 0): P_A∖{i} ⊇ P_A ∩ {λ_i = 0} and P_A∪{j} ⊇ P_A ∩ {μ_j = 0}.
+        So when that neighbour was proven EMPTY (by the box certificate, with
+        rows relaxed by the slack), or row j can never be active together
+        with A (dead, structurally or by :mod:`.pairs`), the row's hyperplane
+        misses P_A and the row is strictly redundant.  Returns a boolean array
+        over rows.
+        """
+        sp = self.sp
+        seen = getattr(self, "seen", {})
+        bits = self.bits
+        mask = 0
+        for i in act:
+            mask |= bits[i]
+        out = np.zeros(sp.m, bool)
+        for r in range(sp.m):
+            if sp.eq[r]:
+                continue
+            nb = mask ^ bits[r] if mask & bits[r] else mask | bits[r]
+            out[r] = seen.get(nb, False)
+        arr = np.fromiter(act, dtype=np.intp, count=len(act))
+        inact = np.ones(sp.m, bool)
+        inact[arr] = False
+        inact &= ~sp.eq
+        if arr.size:
+            ai = arr[~sp.eq[arr]]
+            never = self.excl_mat[:, arr].any(axis=1) | self.co.dead
+            if ai.size:
+                never |= (self.co.state[:, ai] == IMPOSSIBLE).any(axis=1)
+        else:
+            never = self.co.dead.copy()
+        out |= inact & never
+        return out

@@ -1,13 +1,17 @@
-"""The two small solvers the explorer calls: an LDP feasibility test and LPs.
+"""The small solvers the explorer and the region builder call: an LDP feasibility test and LPs.
 
 * :class:`FeasibilityTest` decides, for unit rows G t ≤ g, whether the
   polyhedron is empty, lower-dimensional or full-dimensional.  It solves
-  least-distance problems min ½‖t‖² s.t. G t ≤ g − δ with DAQP
+  least-distance problems min ½‖t‖² s.t. G t ≤ g ± δ with DAQP
   (ALGORITHMS.md (a)3, (a)7: PD solves the candidate test as an LDP, and
-  per-call overhead decides speed: ~10 µs against ~300 µs for a HiGHS LP).
-  Anything DAQP does not settle cleanly goes to a HiGHS Chebyshev LP.
+  per-call overhead decides speed: ~5 µs on a reused DAQP workspace against
+  ~300 µs for a HiGHS LP).  Anything DAQP does not settle cleanly goes to a
+  HiGHS Chebyshev LP.
 * :class:`LinearPrograms` keeps one reusable ``highspy.Highs`` object for the
-  true LPs: Chebyshev balls, redundancy tests and the feasibility LP in (z, θ).
+  true LPs (Chebyshev fallbacks, redundancy tests with ``redundancy="highs"``,
+  the feasibility LP in (z, θ)); :meth:`LinearPrograms.ball` solves the
+  regions' Chebyshev LPs with DAQP first and accepts the answer only with a
+  KKT certificate.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import numpy as np
 from empc_cli.highs import load_dense, new_highs  # silent HiGHS construction, shared with the core
 
 INF = highspy.kHighsInf
+_BIG = 1e30
 
 EMPTY, LOWDIM, FULL = 0, 1, 2
 
@@ -33,6 +38,10 @@ class LinearPrograms:
         self.h = new_highs()
         self.h.setOptionValue("output_flag", False)
         self.count = 0
+        self.daqp_lps = 0
+        self.ball_fallbacks = 0
+        self._zero_h = {}
+        self.lp_settings = dict(primal_tol=1e-10, eps_prox=1e-2, iter_limit=5000)
 
     def _pass(self, cost, lo, up, A, rlo, rup, maximize: bool):
         """Load the LP  opt cost'x  s.t. rlo ≤ A x ≤ rup, lo ≤ x ≤ up (A dense)."""
@@ -67,6 +76,46 @@ class LinearPrograms:
         if obj is None:
             return None, None
         return float(obj), x[:p]
+
+    def ball(self, G: np.ndarray, g: np.ndarray, cap: float = 1.0):
+        """:meth:`chebyshev` by a DAQP LP (~30 µs instead of ~0.5 ms), HiGHS when DAQP's answer is not certified.
+
+        DAQP solves the LP by proximal-point iterations; its answer is used
+        only with a KKT certificate: primal feasible, multipliers of the right
+        sign that reproduce the cost gradient, and a duality gap ≤ 1e-9.
+        """
+        m, p = G.shape
+        nrm = np.linalg.norm(G, axis=1)
+        A = np.empty((m, p + 1))
+        A[:, 0] = nrm
+        A[:, 1:] = G
+        top = cap if np.isfinite(cap) else _BIG
+        bup = np.concatenate([[top], g])
+        blo = np.concatenate([[-1e6], np.full(m, -_BIG)])
+        f = np.zeros(p + 1)
+        f[0] = -1.0
+        self.daqp_lps += 1
+        x, _, flag, info = daqp.solve(self._zeros(p + 1), f, A, bup, blo, **self.lp_settings)
+        if flag == 1:
+            r = float(x[0])
+            lam = np.asarray(info["lam"])
+            slack = g - A @ x
+            l0, lr = lam[0], lam[1:]  # multipliers of the bound on r, then of the rows
+            grad = A.T @ lr + f  # stationarity: f + Aᵀλ_rows + λ_0 e_r = 0
+            grad[0] += l0
+            bound_gap = l0 * (top - r) if l0 > 0 else -l0 * (r + 1e6)
+            if (slack.min(initial=0.0) >= -1e-9 and lr.min(initial=0.0) >= -1e-12
+                    and np.abs(grad).max() <= 1e-9 and float(lr @ np.maximum(slack, 0.0)) + bound_gap <= 1e-9
+                    and r <= top + 1e-12):
+                return r, x[1:]
+        self.ball_fallbacks += 1
+        return self.chebyshev(G, g, cap=cap)
+
+    def _zeros(self, k: int) -> np.ndarray:
+        z = self._zero_h.get(k)
+        if z is None:
+            z = self._zero_h[k] = np.zeros((k, k))
+        return z
 
     def feasible_point(self, Aineq, bineq, Aeq, beq, Gt, gt, n: int):
         """max s s.t. Aineq x + s ≤ bineq, Aeq x = beq, Gt x + s ≤ gt, s ≤ 1.
@@ -149,31 +198,56 @@ class FeasibilityTest:
         # DAQP's primal tolerance must sit well below the shrink, otherwise a
         # "feasible" tightened system could still be lower-dimensional.
         self.settings = dict(primal_tol=min(1e-10, 1e-3 * shrink), iter_limit=2000)
-        self._eye = {}
+        self._ws = {}
 
-    def _ldp(self, G, g):
-        p = G.shape[1]
-        eye = self._eye.get(p)
-        if eye is None:
-            eye = self._eye[p] = np.eye(p)
-        self.calls += 1
-        _, _, flag, _ = daqp.solve(eye, np.zeros(p), G, g, **self.settings)
-        return flag
+    def _workspace(self, rows: int, p: int):
+        """(G buffer, g buffer, DAQP model, cold-start senses) holding at least ``rows`` rows.
+
+        One DAQP workspace per dimension is reused for every test: the system
+        is copied into fixed-size buffers, padded with the void rows 0·t ≤ 1
+        (never active), and every solve starts cold, so the answer is the one
+        ``daqp.solve`` gives on the unpadded rows.
+        """
+        ws = self._ws.get(p)
+        if ws is None or ws[0].shape[0] < rows:
+            cap = max(rows, 8)
+            Gp, gp = np.zeros((cap, p)), np.ones(cap)
+            model = daqp.Model()
+            model.setup(np.eye(p), np.zeros(p), Gp, gp)
+            model.settings = self.settings
+            ws = self._ws[p] = (Gp, gp, model, np.zeros(cap, np.int32))
+        return ws
 
     def test(self, G: np.ndarray, g: np.ndarray) -> int:
-        """Classify {t : G t ≤ g}; rows must have unit norm (none zero)."""
+        """Classify {t : G t ≤ g}; rows must have unit norm (none zero).
+
+        The relaxed system (g + slack) is tried first: most candidates are
+        empty, and then one solve settles them; only non-empty ones pay the
+        second (tightened, g − shrink) solve.
+        """
         if G.shape[0] == 0:
             return FULL
-        G = np.ascontiguousarray(G)
-        flag = self._ldp(G, g - self.shrink)
-        if flag in (1, 2):
-            return FULL
+        k, p = G.shape
+        Gp, gp, model, cold = self._workspace(k, p)
+        Gp[:k] = G
+        Gp[k:] = 0.0
+        gp[:k] = g + self.slack
+        gp[k:] = 1.0
+        self.calls += 1
+        model.update(A=Gp, bupper=gp, sense=cold)
+        flag = model.solve()[2]
         if flag == -1:
-            flag = self._ldp(G, g + self.slack)
+            return EMPTY
+        if flag in (1, 2):
+            gp[:k] = g - self.shrink
+            self.calls += 1
+            model.update(bupper=gp, sense=cold)
+            flag = model.solve()[2]
             if flag in (1, 2):
-                return LOWDIM
+                return FULL
             if flag == -1:
-                return EMPTY
+                return LOWDIM
+        G = np.ascontiguousarray(G)
         # DAQP cycled or hit a limit: ask HiGHS for the Chebyshev radius.
         self.fallbacks += 1
         r, _ = self.lps.chebyshev(G, g, cap=1.0)

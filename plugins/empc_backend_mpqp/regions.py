@@ -6,12 +6,20 @@ Redundant rows are removed with as few solves as possible (ALGORITHMS.md (e)):
 1. zero rows (settled by their constant, already done by the caller);
 2. parallel rows by a quantised hash, keeping the tightest;
 3. the box test: aᵀt ≤ b is implied by [−1, 1]^p when ‖a‖₁ ≤ b;
-4. a ray-shooting certificate: from the Chebyshev centre, the first row hit
+4. the exploration's certificate: the row λ_i ≥ 0 (μ_j ≥ 0) is strictly
+   redundant when the neighbour A∖{i} (A∪{j}) was proven EMPTY or can never
+   be active (:meth:`~.explore.Explorer.redundant_rows`) — most μ rows;
+5. a ray-shooting certificate: from the Chebyshev centre, the first row hit
    along a direction is a facet, so it needs no solve;
-5. one test for each row that is still undecided: is {other rows, row i
+6. one test for each row that is still undecided: is {other rows, row i
    violated by ε} non-empty?  By default a DAQP least-distance problem with the
-   row's bounds flipped (~10 µs); ``redundancy="highs"`` uses a warm-started
-   HiGHS LP per row instead (~30× slower, same answer).
+   row's bounds flipped, on one DAQP workspace per region (~5 µs);
+   ``redundancy="highs"`` uses a warm-started HiGHS LP per row instead (~30×
+   slower, same answer).
+
+The Chebyshev ball is a DAQP LP with a KKT certificate (HiGHS when DAQP's
+answer cannot be certified), and the rows come from the factorization made
+when the set was expanded.
 
 Rows are tested in scaled t and mapped back to θ at the end.
 """
@@ -28,6 +36,7 @@ REDUNDANT = 1e-9
 #: Quantum for the parallel-row hash (rows have unit norm).
 HASH_QUANTUM = 1e-9
 _BIG = 1e30
+_RED_SETTINGS = dict(primal_tol=1e-11, iter_limit=2000)
 
 
 def _merge_parallel(G, g):
@@ -64,15 +73,23 @@ def _ray_certified(G, g, centre, dirs):
 def _nonredundant_daqp(G, g, centre, check, lps):
     """Rows among ``check`` that are not redundant (DAQP feasibility tests)."""
     m, p = G.shape
+    kept, removed = [], []
+    if not len(check):
+        return np.asarray(kept, int)
     bup = g.astype(float).copy()
     blo = np.full(m, -_BIG)
-    eye, f = np.eye(p), -centre
-    settings = dict(primal_tol=1e-11, iter_limit=2000)
-    kept, removed = [], []
+    G = np.ascontiguousarray(G, float)
+    # One DAQP workspace per region; only the bounds change between tests, and
+    # every solve starts cold (sense reset) so answers do not depend on order.
+    model = daqp.Model()
+    model.setup(np.eye(p), -np.asarray(centre, float), G, bup, blo)
+    model.settings = _RED_SETTINGS
+    cold = np.zeros(m, np.int32)
     for i in check:
         # {others, G_i t ≥ g_i + ε}: non-empty ⇔ row i cuts something off.
         bup[i], blo[i] = _BIG, g[i] + REDUNDANT
-        _, _, flag, _ = daqp.solve(eye, f, G, bup, blo, **settings)
+        model.update(bupper=bup, blower=blo, sense=cold)
+        _, _, flag, _ = model.solve()
         if flag == -1:
             blo[i] = -_BIG  # redundant: drop it for good (bup stays +∞)
             removed.append(int(i))
@@ -90,14 +107,18 @@ def _nonredundant_daqp(G, g, centre, check, lps):
     return np.asarray(kept, int)
 
 
-def minimal_rows(G, g, nbox, centre, lps, method="daqp"):
+def minimal_rows(G, g, nbox, centre, lps, method="daqp", known=None):
     """Irredundant subsystem of unit rows G t ≤ g (the first ``nbox`` are the box).
 
-    ``centre`` must be an interior point (the Chebyshev centre).  Returns the
-    index array into G.
+    ``centre`` must be an interior point (the Chebyshev centre); ``known``
+    (optional, bool per row) marks rows already proven strictly redundant
+    (they never touch the polytope, so dropping them changes no other test).
+    Returns the index array into G.
     """
     idx = _merge_parallel(G, g)
     boxred = (idx >= nbox) & (np.abs(G[idx]).sum(axis=1) <= g[idx] + REDUNDANT)
+    if known is not None:
+        boxred |= known[idx]
     idx = idx[~boxred]
     Gs, gs = G[idx], g[idx]
     p = G.shape[1]
@@ -123,27 +144,28 @@ def _to_theta(sp, G, g):
 
 def build_region(sp, ev, explorer, act: tuple, lps, method="daqp") -> CriticalRegion:
     """The critical region of stored active set ``act`` in original θ units."""
-    _, payload = explorer.classify(act)
-    arr, G, g, X = payload
+    arr, G, g, X, origin = explorer.region_rows(act)
     # Box rows first: the box test assumes they are part of the system.
-    isbox = _matches_any(G, sp.TG[: 2 * sp.pf])
+    isbox = _matches_box(G)
     order = np.argsort(~isbox, kind="stable")
-    G, g = G[order], g[order]
+    G, g, origin = G[order], g[order], origin[order]
     nbox = int(isbox.sum())
+    certified = explorer.redundant_rows(act)
+    known = (origin >= 0) & certified[np.maximum(origin, 0)]
 
     free, mid, half = sp.free, sp.mid, sp.half
     p, D = mid.size, half[free]
     # Chebyshev ball in θ units; redundant rows do not change it, so it is
     # computed on the full system and its centre serves the ray test too.
     Hall, hall = _to_theta(sp, G, g)
-    r, cf = lps.chebyshev(Hall, hall, cap=np.inf)
+    r, cf = lps.ball(Hall, hall, cap=np.inf)
     if r is None or r <= 0:
-        r, ct = lps.chebyshev(G, g, cap=1.0)
+        r, ct = lps.ball(G, g, cap=1.0)
         cf = mid[free] + D * ct
         r = float(r * D.min())
     centre_t = (cf - mid[free]) / D
-    keep = minimal_rows(G, g, nbox, centre_t, lps, method)
-    Hf, hr = _to_theta(sp, G[keep], g[keep])
+    keep = minimal_rows(G, g, nbox, centre_t, lps, method, known)
+    Hf, hr = Hall[keep], hall[keep]  # _to_theta works row by row
     Hth = np.zeros((Hf.shape[0], p))
     Hth[:, free] = Hf
 
@@ -164,13 +186,18 @@ def build_region(sp, ev, explorer, act: tuple, lps, method="daqp") -> CriticalRe
     extra = {
         "multipliers": (Lk, lk),
         "duplicate_active": tuple(sorted(j for i in arr for j in sp.groups[i][1:])),
-        "fixed_parameters": tuple(int(i) for i in np.setdiff1d(np.arange(p), free)),
+        "fixed_parameters": tuple(int(i) for i in np.flatnonzero(half == 0)),  # preprocess zeroes their half
     }
     return CriticalRegion(Hth, hr, K, k, active, point, float(r), extra)
 
 
-def _matches_any(G, B):
-    """Rows of G equal (to 1e-12) to some row of B."""
-    if B.shape[0] == 0 or G.shape[0] == 0:
+def _matches_box(G):
+    """Rows of G equal (to 1e-12 in every entry) to a box row ±e_k."""
+    if G.shape[0] == 0 or G.shape[1] == 0:
         return np.zeros(G.shape[0], bool)
-    return (np.abs(G[:, None, :] - B[None, :, :]).max(axis=2) <= 1e-12).any(axis=1)
+    A = np.abs(G)
+    k = A.argmax(axis=1)
+    r = np.arange(G.shape[0])
+    top = A[r, k]
+    A[r, k] = 0.0
+    return (np.abs(top - 1.0) <= 1e-12) & (A.max(axis=1) <= 1e-12)
