@@ -37,9 +37,10 @@ def solve_problem(
 ) -> Partition:
     """Compile ``problem`` to its canonical program and solve it with ``backend``.
 
-    ``backend=None`` picks the installed backend for the program's kind: the
-    one named like the kind (``mpqp``, ``mplp``) if present, else the first
-    whose capabilities accept it.
+    ``backend=None`` picks the backend the problem file names (``backend:``),
+    else the installed backend for the program's kind: the one named like the
+    kind (``mpqp``, ``mplp``) if present, else the first whose capabilities
+    accept it.
     """
     from .compile import compile_problem
 
@@ -49,7 +50,7 @@ def solve_problem(
     program = compile_problem(problem)
     t_compile = time.perf_counter() - t0
     if backend is None:
-        backend = choose_backend(program.kind, registry)
+        backend = getattr(problem, "backend", "") or choose_backend(program.kind, registry)
     plugin = registry.get("backend", backend)
     if program.kind not in plugin.capabilities.programs:
         able = registry.find("backend", program=program.kind)

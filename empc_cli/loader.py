@@ -15,13 +15,18 @@ The format is documented by ``problems/drone.yaml``,
     model:     {sampling_time, A*, B*, C, D, f, states, inputs, outputs}
            or {sampling_time, modes*: [{name, A*, B*, f, C, D,
                   domain*: {states: {min, max}, inputs: {min, max},
-                            polytopes: [{states, inputs, rhs}]}}, ...], states, inputs, outputs}
+                            polytopes: [{states, inputs, rhs}]}}, ...],
+                domains: cover | partial, states, inputs, outputs}
                inputs items: u | {name: u, type: continuous | binary | integer, unit: ...}
+               states items: x | {name: x, type: continuous | integer, unit: ...}
     constraints: {states, inputs, outputs, delta_u: {min, max, steps}, polytopes: [{states, inputs, rhs, steps}]}
     objective*: {norm: 2 | 1 | inf, states|outputs|inputs: {weight*, reference, steps}, delta_u: {weight*, steps},
                  terminal: lqr | none | {weight*}}
     horizon*: 5              # integer 1..200
-    parameters*: {<θ name>: [lo, hi] | {min: lo, max: hi}, ...}
+    parameters*: {<θ name>: [lo, hi] | {min: lo, max: hi, type: continuous | integer}, ...}
+    initial_state: {<state>: "<affine expression of the parameters>", ...}
+                             # optional: θ is then the parameters in file order and x_0 = M θ + m
+    backend: reach           # optional: the backend `empc solve` uses unless --backend says otherwise
                                                        (* = required)
 
 Rules (see the issue for the full text): numbers are int/float or a string
@@ -128,7 +133,8 @@ MAX_HORIZON = 200
 MAX_PROGRAM_ENTRIES = 10_000_000
 RESERVED_CONSTANTS = frozenset({"pi", "e", "inf", "N", "free", "lqr", "none"})
 
-_TOP_KEYS = ("name", "description", "constants", "model", "constraints", "objective", "horizon", "parameters")
+_TOP_KEYS = ("name", "description", "constants", "model", "constraints", "objective", "horizon", "parameters",
+             "initial_state", "backend")
 _TOP_REQUIRED = ("model", "horizon", "objective", "parameters")
 
 
@@ -259,7 +265,7 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
     ctx.names["N"] = float(N)
 
     _constants(ctx, data.get("constants"))
-    model, units, kinds = _model(ctx, data["model"])
+    model, units, kinds, state_kinds = _model(ctx, data["model"])
     nx, nu, ny = model.n_x, model.n_u, model.n_y
 
     cons_raw = data.get("constraints")
@@ -269,9 +275,11 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
 
     constraints = _constraints(ctx, cons, model)
     objective = _objective(ctx, obj, model, delta_u_form, kinds)
-    params = _parameters(ctx, data["parameters"], model, units, objective, delta_u_form)
+    params, initial = _parameters(ctx, data["parameters"], model, units, objective, delta_u_form,
+                                  state_kinds, data.get("initial_state"))
+    backend = "" if data.get("backend") is None else _name(ctx, data["backend"], ("backend",))
     _check_program_size(ctx, model, constraints, objective, len(params), N)
-    _check_hybrid(ctx, model, kinds, constraints, params, N)
+    _check_hybrid(ctx, model, kinds, constraints, params, N, initial)
 
     return Problem(
         name=name,
@@ -285,6 +293,9 @@ def _build(data, ctx: _Ctx, source: str, sha: str) -> Problem:
         description=description,
         extra={"units": units},
         input_kinds=kinds,
+        state_kinds=state_kinds,
+        initial_state=initial,
+        backend=backend,
     )
 
 

@@ -115,7 +115,10 @@ class PWAModel:
     """Piecewise-affine model: the :class:`Mode` whose domain contains (x_k, u_k) applies.
 
     Domains must not overlap (except on boundaries) and together cover the
-    state-input set the constraints allow; the loader checks both.
+    state-input set the constraints allow; the loader checks both. With
+    ``partial`` (``model.domains: partial``) they need not cover it: the
+    domains are then also constraints, (x_k, u_k) must lie in one of them at
+    every step k = 0..N−1, and outside all of them the problem is infeasible.
     """
 
     modes: tuple
@@ -123,6 +126,7 @@ class PWAModel:
     state_names: tuple
     input_names: tuple
     output_names: tuple
+    partial: bool = False
 
     @property
     def n_x(self) -> int:
@@ -203,9 +207,12 @@ class Objective:
 class Parameter:
     """One entry of θ.
 
-    ``kind`` is ``"state"`` (index into x), ``"input_prev"`` (index into u) or
+    ``kind`` is ``"state"`` (index into x), ``"input_prev"`` (index into u),
     ``"reference"`` with ``signal`` one of ``"states"``, ``"outputs"``,
-    ``"inputs"`` and ``index`` into that signal.
+    ``"inputs"`` and ``index`` into that signal, or ``"signal"``: a measured
+    quantity that enters the problem only through
+    :attr:`Problem.initial_state` (``index`` is then its position in θ).
+    ``integer`` parameters take integer values only (``type: integer``).
     """
 
     name: str
@@ -215,6 +222,7 @@ class Parameter:
     index: int
     signal: str = ""
     unit: str = ""
+    integer: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,7 +231,14 @@ class Problem:
 
     ``model`` is an :class:`LTIModel` or a :class:`PWAModel`; ``input_kinds``
     gives ``"continuous"``, ``"binary"`` or ``"integer"`` per input (empty: all
-    continuous).
+    continuous); ``state_kinds`` ``"continuous"`` or ``"integer"`` per state
+    (empty: all continuous; an integer state's update maps integer states and
+    inputs to an integer, which the loader checks).
+
+    ``initial_state`` (``None``: x_0 is the state parameters) is ``(M, m)``
+    with x_0 = M θ + m, from the file's ``initial_state`` expressions: the
+    law is then computed in the model's coordinates but parameterised by the
+    measured signals of θ (e.g. x_0 = [p − p_ref, v] with θ = (p, v, p_ref)).
 
     Compared and hashed by identity (it holds arrays); ``source_sha256`` identifies the file.
     """
@@ -239,6 +254,9 @@ class Problem:
     description: str = ""
     extra: dict = field(default_factory=dict)
     input_kinds: tuple = ()
+    state_kinds: tuple = ()
+    initial_state: tuple | None = None
+    backend: str = ""
 
     # -- classification ------------------------------------------------------
     @property
@@ -274,6 +292,11 @@ class Problem:
         return np.array([p.ub for p in self.parameters], dtype=float)
 
     @property
+    def theta_integer(self) -> np.ndarray:
+        """Per entry of θ, whether it takes integer values only."""
+        return np.array([bool(p.integer) for p in self.parameters], dtype=bool)
+
+    @property
     def n_theta(self) -> int:
         return len(self.parameters)
 
@@ -288,7 +311,12 @@ class Problem:
         for sig, n in (("states", m.n_x), ("outputs", m.n_y), ("inputs", m.n_u)):
             pen = getattr(self.objective, sig)
             out[f"r_{sig}"] = np.array(pen.reference, dtype=float) if pen is not None else np.zeros(n)
+        if self.initial_state is not None:
+            M, m0 = self.initial_state
+            out["x0"] = np.asarray(M, float) @ theta + np.asarray(m0, float)
         for value, p in zip(theta, self.parameters):
+            if p.kind == "signal":
+                continue
             if p.kind == "state":
                 out["x0"][p.index] = value
             elif p.kind == "input_prev":

@@ -52,7 +52,9 @@ from .sections import (
     _SIGNAL_ITEM_KEYS,
     _TERMINAL_KEYS,
     _TERMINAL_REQUIRED,
+    DOMAIN_COVERAGE,
     INPUT_KINDS,
+    STATE_KINDS,
     UNIT_RE,
 )
 
@@ -115,6 +117,7 @@ def key_tables() -> dict:
         "model": (_MODEL_KEYS, ()),
         "signal_item": (_SIGNAL_ITEM_KEYS, _ITEM_REQUIRED),
         "input_item": (_INPUT_ITEM_KEYS, _ITEM_REQUIRED),
+        "state_item": (_INPUT_ITEM_KEYS, _ITEM_REQUIRED),
         "mode": (_MODE_KEYS, _MODE_REQUIRED),
         "domain": (_DOMAIN_KEYS, ()),
         "domain_bounds": (_DOMAIN_BOUND_KEYS, ()),
@@ -158,7 +161,10 @@ def problem_schema() -> dict:
         "A": _ref("matrix"), "B": _ref("matrix"), "C": _ref("matrix"), "D": _ref("matrix"), "f": _ref("vector"),
         "modes": {"type": "array", "items": _ref("mode"), "minItems": 2, "maxItems": MAX_MODES,
                   "description": "a piecewise-affine model: one entry per mode (then no A, B, C, D, f here)"},
-        "states": signal_list,
+        "domains": {"enum": list(DOMAIN_COVERAGE),
+                    "description": "cover (default: the mode domains must cover the bounds) or partial "
+                                   "(outside every domain the problem is infeasible)"},
+        "states": {"type": "array", "items": {"anyOf": [_ref("name"), _ref("state_item")]}},
         "inputs": {"type": "array", "items": {"anyOf": [_ref("name"), _ref("input_item")]}},
         "outputs": signal_list,
     }
@@ -179,6 +185,8 @@ def problem_schema() -> dict:
         "unit": {"type": "string", "pattern": _ecma(UNIT_RE.pattern)},
         "signal_item": closed("signal_item", {"name": _ref("name"), "unit": _ref("unit")}),
         "input_item": closed("input_item", {"name": _ref("name"), "type": {"enum": list(INPUT_KINDS)},
+                                            "unit": _ref("unit")}),
+        "state_item": closed("state_item", {"name": _ref("name"), "type": {"enum": list(STATE_KINDS)},
                                             "unit": _ref("unit")}),
         "model": closed(
             "model", model_props,
@@ -222,7 +230,8 @@ def problem_schema() -> dict:
         "penalty": closed("penalty", penalty_props),
         "delta_u_penalty": closed("delta_u_penalty", {k: penalty_props[k] for k in tables["delta_u_penalty"][0]}),
         "terminal_weight": closed("terminal_weight", {"weight": _ref("weight")}),
-        "parameter_bounds": closed("parameter_bounds", {"min": _ref("number"), "max": _ref("number")}),
+        "parameter_bounds": closed("parameter_bounds", {"min": _ref("number"), "max": _ref("number"),
+                                                        "type": {"enum": list(STATE_KINDS)}}),
     }
     top = closed("problem", {
         "name": dict(name, description="default: the file stem"),
@@ -234,8 +243,16 @@ def problem_schema() -> dict:
         "constraints": _ref("constraints"),
         "objective": _ref("objective"),
         "horizon": {"type": "integer", "minimum": 1, "maximum": MAX_HORIZON},
+        "initial_state": {"type": "object", "description": "x_0 as affine expressions of the parameters, one per state",
+                          "propertyNames": name,
+                          "additionalProperties": {"anyOf": [{"type": "number"},
+                                                             {"type": "string", "minLength": 1,
+                                                              "maxLength": MAX_EXPRESSION_LENGTH,
+                                                              "pattern": _EXPRESSION_PATTERN}]}},
+        "backend": dict(name, description="the backend `empc solve` uses unless --backend is given"),
         "parameters": {
-            "type": "object", "description": "θ: a finite [min, max] for every state, <input>_prev and <signal>_ref",
+            "type": "object", "description": "θ: a finite [min, max] for every state, <input>_prev and <signal>_ref "
+                                             "(with initial_state: for each measured signal, in θ order)",
             "propertyNames": name,
             "additionalProperties": {"anyOf": [
                 {"type": "array", "items": _ref("number"), "minItems": 2, "maxItems": 2}, _ref("parameter_bounds")]},

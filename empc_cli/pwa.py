@@ -166,10 +166,10 @@ def _domain_polytope(ctx, raw, path, nx, nu):
 # ---------------------------------------------------------------------------
 # checks once constraints and parameters are known
 # ---------------------------------------------------------------------------
-def _check_hybrid(ctx, model, kinds, constraints, params, N):
+def _check_hybrid(ctx, model, kinds, constraints, params, N, initial=None):
     _check_kinds(ctx, model, kinds, constraints, N)
     if isinstance(model, PWAModel):
-        _check_domains(ctx, model, kinds, _box(model, kinds, constraints, params, N))
+        _check_domains(ctx, model, kinds, _box(model, kinds, constraints, params, N, initial))
 
 
 def _covers_all_steps(bounds, first, last) -> bool:
@@ -200,10 +200,19 @@ def _check_kinds(ctx, model, kinds, constraints, N):
             raise ProblemFileError(ctx.file, "constraints.inputs", f"integer input {name!r} has no integer value in [{lo:g}, {hi:g}]", line)
 
 
-def _box(model, kinds, constraints, params, N):
-    """Bounds on (x_k, u_k) for k = 0..N−1 (see the module docstring)."""
+def _box(model, kinds, constraints, params, N, initial=None):
+    """Bounds on (x_k, u_k) for k = 0..N−1 (see the module docstring).
+
+    With ``initial`` (x_0 = M θ + m) the box of x_0 is the image of the θ box.
+    """
     nx, nu = model.n_x, model.n_u
     xlo, xhi = np.full(nx, np.inf), np.full(nx, -np.inf)
+    if initial is not None:
+        M, m0 = (np.asarray(a, float) for a in initial)
+        tlo = np.array([p.lb for p in params], float)
+        thi = np.array([p.ub for p in params], float)
+        xlo = m0 + np.where(M > 0, M * tlo, M * thi).sum(axis=1)
+        xhi = m0 + np.where(M > 0, M * thi, M * tlo).sum(axis=1)
     for p in params:
         if p.kind == "state":
             xlo[p.index], xhi[p.index] = p.lb, p.ub
@@ -339,6 +348,8 @@ def _check_domains(ctx, model, kinds, box):
                 if r > CHEBYSHEV_TOL:
                     where = f" at {_at(model, fixed)}" if fixed else ""
                     raise ctx.err(path, f"overlaps mode {model.modes[i].name!r}{where} (domains may share only boundaries)")
+    if model.partial:  # the domains are constraints too: gaps are infeasible, not a mistake
+        return
     budget = [MAX_LPS]
     for fixed, cols, Hb, hb, pieces in slices:
         witness = _uncovered_point(Hb, hb, pieces, budget)

@@ -55,7 +55,8 @@ from .schema import (
 #: characters, the line/paragraph separators U+2028/U+2029 and the BOM.
 UNIT_RE = re.compile(r"[^\"'\\\x00-\x1f\x7f-\x9f\u200b-\u200f\u2028-\u202e\u2060-\u206f\ufeff]{0,40}\Z")
 
-_MODEL_KEYS = ("sampling_time", "A", "B", "C", "D", "f", "modes", "states", "inputs", "outputs")
+_MODEL_KEYS = ("sampling_time", "A", "B", "C", "D", "f", "modes", "domains", "states", "inputs", "outputs")
+DOMAIN_COVERAGE = ("cover", "partial")
 _MODEL_LTI_REQUIRED = ("A", "B")  # without modes
 _CONSTRAINT_KEYS = ("states", "inputs", "outputs", "delta_u", "polytopes")
 _BOUND_KEYS = ("min", "max", "steps")
@@ -71,15 +72,17 @@ _SIGNAL_ITEM_KEYS = ("name", "unit")
 _INPUT_ITEM_KEYS = ("name", "type", "unit")
 _ITEM_REQUIRED = ("name",)
 INPUT_KINDS = ("continuous", "binary", "integer")
-_PARAM_BOUND_KEYS = ("min", "max")
+STATE_KINDS = ("continuous", "integer")
+_PARAM_BOUND_KEYS = ("min", "max", "type")
 _PARAM_BOUND_REQUIRED = ("min", "max")
 
 
-def _signal_names(ctx, raw, path, n, default, with_kinds=False):
+def _signal_names(ctx, raw, path, n, default, with_kinds=False, allowed=INPUT_KINDS):
     """Names (and units) of a signal: ``[a, b]`` or ``[{name: a, unit: m}, ...]``.
 
-    With ``with_kinds`` (inputs) items may also carry ``type: continuous |
-    binary | integer`` and a third tuple, the kinds, is returned.
+    With ``with_kinds`` items may also carry ``type:`` (one of ``allowed``:
+    inputs continuous | binary | integer, states continuous | integer) and a
+    third tuple, the kinds, is returned.
     """
     if raw is None:
         return (tuple(default), ("",) * n) + ((("continuous",) * n,) if with_kinds else ())
@@ -103,10 +106,10 @@ def _signal_names(ctx, raw, path, n, default, with_kinds=False):
                     raise ctx.err(p + ("unit",), f"expected a short unit text (≤ 40 printable characters, no quotes or backslashes), got {_describe(unit)}")
             if item.get("type") is not None:
                 kind = item["type"]
-                if not isinstance(kind, str) or kind not in INPUT_KINDS:
-                    close = difflib.get_close_matches(kind, INPUT_KINDS, n=1) if isinstance(kind, str) else []
+                if not isinstance(kind, str) or kind not in allowed:
+                    close = difflib.get_close_matches(kind, allowed, n=1) if isinstance(kind, str) else []
                     hint = f"; did you mean {close[0]!r}?" if close else ""
-                    raise ctx.err(p + ("type",), f"expected one of {', '.join(INPUT_KINDS)}, got {_describe(kind)}{hint}")
+                    raise ctx.err(p + ("type",), f"expected one of {', '.join(allowed)}, got {_describe(kind)}{hint}")
         else:
             nm = _name(ctx, item, p)
         if nm in names:
@@ -118,7 +121,7 @@ def _signal_names(ctx, raw, path, n, default, with_kinds=False):
 
 
 def _model(ctx, raw):
-    """The model section: ``(model, units, input_kinds)``; an LTI or (with ``modes``) a PWA model."""
+    """The model section: ``(model, units, input_kinds, state_kinds)``; an LTI or (with ``modes``) a PWA model."""
     path = ("model",)
     m = _mapping(ctx, raw, path)
     pwa = m.get("modes") is not None
@@ -136,8 +139,18 @@ def _model(ctx, raw):
                 raise ctx.err(path + (k,), f"not allowed together with model.modes (give {k} in each mode)")
         modes, c_given = _modes(ctx, m["modes"], path + ("modes",))
         nx, nu, ny = modes[0].A.shape[0], modes[0].B.shape[1], modes[0].C.shape[0]
-        sn, su, un, uu, kinds, yn, yu = _model_names(ctx, m, path, nx, nu, ny, c_given)
-        return PWAModel(modes, Ts, sn, un, yn), {"states": su, "inputs": uu, "outputs": yu}, kinds
+        sn, su, skinds, un, uu, kinds, yn, yu = _model_names(ctx, m, path, nx, nu, ny, c_given)
+        partial = False
+        if m.get("domains") is not None:
+            cov = m["domains"]
+            if not isinstance(cov, str) or cov not in DOMAIN_COVERAGE:
+                raise ctx.err(path + ("domains",), f"expected one of {', '.join(DOMAIN_COVERAGE)}, got {_describe(cov)}")
+            partial = cov == "partial"
+        for i, md in enumerate(modes):
+            _check_integer_update(ctx, path + ("modes", i), md.A, md.B, md.f, skinds, kinds, sn)
+        return PWAModel(modes, Ts, sn, un, yn, partial), {"states": su, "inputs": uu, "outputs": yu}, kinds, skinds
+    if m.get("domains") is not None:
+        raise ctx.err(path + ("domains",), "only with model.modes (a PWA model)")
     A = _matrix(ctx, m["A"], path + ("A",))
     nx = A.shape[0]
     if A.shape[1] != nx:
@@ -151,9 +164,33 @@ def _model(ctx, raw):
         _check_implicit_size(ctx, path + ("D",), ny, nu, "D (zero when omitted)")
     D = None if m.get("D") is None else _matrix(ctx, m["D"], path + ("D",), ny, nu)
     f = None if m.get("f") is None else _vector(ctx, m["f"], path + ("f",), nx)
-    sn, su, un, uu, kinds, yn, yu = _model_names(ctx, m, path, nx, nu, ny, C is not None)
+    sn, su, skinds, un, uu, kinds, yn, yu = _model_names(ctx, m, path, nx, nu, ny, C is not None)
     model = LTIModel.create(A, B, C, D, f, Ts, sn, un, yn)
-    return model, {"states": su, "inputs": uu, "outputs": yu}, kinds
+    _check_integer_update(ctx, path, model.A, model.B, model.f, skinds, kinds, sn)
+    return model, {"states": su, "inputs": uu, "outputs": yu}, kinds, skinds
+
+
+def _check_integer_update(ctx, path, A, B, f, state_kinds, input_kinds, state_names):
+    """An integer state's update must map integer states and inputs to an integer.
+
+    Its row of A may weigh only integer states, with integer coefficients; its
+    row of B only binary/integer inputs, with integer coefficients; its f is an
+    integer.
+    """
+    int_x = np.array([k == "integer" for k in state_kinds], bool)
+    if not int_x.any():
+        return
+    disc_u = np.array([k != "continuous" for k in input_kinds], bool)
+    integral = lambda a: bool(np.all(np.abs(a - np.round(a)) <= 1e-12 * np.maximum(1.0, np.abs(a))))  # noqa: E731
+    for j in np.flatnonzero(int_x):
+        name = state_names[j]
+        A, B, f = np.asarray(A, float), np.asarray(B, float), np.asarray(f, float)
+        if np.any(A[j, ~int_x] != 0) or not integral(A[j, int_x]):
+            raise ctx.err(path + ("A", int(j)), f"integer state {name!r}: its row must have integer coefficients on integer states only")
+        if np.any(B[j, ~disc_u] != 0) or not integral(B[j, disc_u]):
+            raise ctx.err(path + ("B", int(j)), f"integer state {name!r}: its row must have integer coefficients on binary/integer inputs only")
+        if not integral(f[j:j + 1]):
+            raise ctx.err(path + ("f", int(j)), f"integer state {name!r}: f must be an integer, got {f[j]:g}")
 
 
 def _check_implicit_size(ctx, path, rows, cols, what):
@@ -163,13 +200,14 @@ def _check_implicit_size(ctx, path, rows, cols, what):
 
 
 def _model_names(ctx, m, path, nx, nu, ny, c_given):
-    sn, su = _signal_names(ctx, m.get("states"), path + ("states",), nx, [f"x{i + 1}" for i in range(nx)])
+    sn, su, skinds = _signal_names(ctx, m.get("states"), path + ("states",), nx, [f"x{i + 1}" for i in range(nx)],
+                                   True, STATE_KINDS)
     un, uu, kinds = _signal_names(ctx, m.get("inputs"), path + ("inputs",), nu, [f"u{i + 1}" for i in range(nu)], True)
     default_y = [f"y{i + 1}" for i in range(ny)] if c_given else sn
     yn, yu = _signal_names(ctx, m.get("outputs"), path + ("outputs",), ny, default_y)
     if not c_given and m.get("outputs") is None:
         yu = su
-    return sn, su, un, uu, kinds, yn, yu
+    return sn, su, skinds, un, uu, kinds, yn, yu
 
 
 def _d_zero(model) -> bool:
@@ -436,12 +474,23 @@ def _lqr(ctx, path, model, Q, R):
     return P
 
 
-def _parameters(ctx, raw, model, units, objective, delta_u_form):
+def _parameters(ctx, raw, model, units, objective, delta_u_form, state_kinds=(), initial=None):
+    """θ: ``(parameters, initial_state)``.
+
+    Without ``initial`` (the file's ``initial_state``) θ is the states, then
+    u_prev (Δu forms), then the free references, in that order, and the
+    parameters section gives each its bounds (a parameter of an integer state
+    is integer). With ``initial`` θ is the parameters in the order the file
+    lists them: the u_prev and free-reference names keep their meaning, every
+    other name is a measured *signal*, and ``initial`` gives x_0 as affine
+    expressions of them (see :func:`_initial_state`).
+    """
     path = ("parameters",)
     # θ: (name, kind, index, signal, unit, origin path)
     theta = []
-    for i, (n, u) in enumerate(zip(model.state_names, units["states"])):
-        theta.append((n, "state", i, "states", u, ("model", "states", i)))
+    if initial is None:
+        for i, (n, u) in enumerate(zip(model.state_names, units["states"])):
+            theta.append((n, "state", i, "states", u, ("model", "states", i)))
     if delta_u_form:
         for i, (n, u) in enumerate(zip(model.input_names, units["inputs"])):
             theta.append((f"{n}_prev", "input_prev", i, "inputs", u, ("model", "inputs", i)))
@@ -458,24 +507,42 @@ def _parameters(ctx, raw, model, units, objective, delta_u_form):
 
     m = _mapping(ctx, raw, path)
     valid = [t[0] for t in theta]
-    for k in m:
-        if k not in seen:
-            close = difflib.get_close_matches(k, valid, n=1)
-            hint = f"did you mean {close[0]!r}?" if close else f"θ is {', '.join(valid)}"
-            raise ctx.err(path + (k,), f"unknown parameter; {hint}")
+    if initial is not None:
+        known = {t[0]: t for t in theta}
+        ordered = []
+        for k in m:
+            _name(ctx, k, path + (k,))
+            if k in ctx.names:
+                raise ctx.err(path + (k,), f"{k!r} is also a constant; rename one (expressions could not tell them apart)")
+            ordered.append(known.get(k, (k, "signal", len(ordered), "", "", path + (k,))))
+        theta = ordered
+    else:
+        for k in m:
+            if k not in seen:
+                close = difflib.get_close_matches(k, valid, n=1)
+                hint = f"did you mean {close[0]!r}?" if close else f"θ is {', '.join(valid)}"
+                raise ctx.err(path + (k,), f"unknown parameter; {hint}")
     missing = [n for n in valid if n not in m]
     if missing:
         raise ctx.err(path, "missing bounds for " + ", ".join(repr(n) for n in missing))
 
     params = []
-    for name, kind, idx, sig, unit, _origin in theta:
+    for pos, (name, kind, idx, sig, unit, _origin) in enumerate(theta):
         p = path + (name,)
         v = _as_list(m[name])
+        integer = kind == "state" and len(state_kinds) > idx and state_kinds[idx] == "integer"
         if isinstance(v, Mapping):
             _mapping(ctx, v, p)
             _check_keys(ctx, v, p, _PARAM_BOUND_KEYS, _PARAM_BOUND_REQUIRED)
             lo = _number(ctx, v["min"], p + ("min",), allow_inf=True)
             hi = _number(ctx, v["max"], p + ("max",), allow_inf=True)
+            if v.get("type") is not None:
+                t = v["type"]
+                if not isinstance(t, str) or t not in STATE_KINDS:
+                    raise ctx.err(p + ("type",), f"expected one of {', '.join(STATE_KINDS)}, got {_describe(t)}")
+                if integer and t != "integer":
+                    raise ctx.err(p + ("type",), f"state {name!r} is integer (model.states), so its parameter is too")
+                integer = t == "integer"
         elif _is_seq(v) and len(v) == 2:
             lo = _number(ctx, v[0], p + (0,), allow_inf=True)
             hi = _number(ctx, v[1], p + (1,), allow_inf=True)
@@ -485,5 +552,76 @@ def _parameters(ctx, raw, model, units, objective, delta_u_form):
             raise ctx.err(p, "bounds must be finite (every parameter needs a finite [lo, hi])")
         if lo > hi:
             raise ctx.err(p, f"lower bound {lo:g} > upper bound {hi:g}")
-        params.append(Parameter(name, lo, hi, kind, idx, sig, unit))
-    return tuple(params)
+        if integer and math.ceil(lo) > math.floor(hi):
+            raise ctx.err(p, f"integer parameter {name!r} has no integer value in [{lo:g}, {hi:g}]")
+        params.append(Parameter(name, lo, hi, kind, pos if kind == "signal" else idx, sig, unit, integer))
+    params = tuple(params)
+    if initial is None:
+        return params, None
+    return params, _initial_state(ctx, initial, model, state_kinds, params)
+
+
+#: Affinity of ``initial_state`` expressions is checked at this many seeded points.
+_AFFINE_CHECKS = 3
+
+
+def _initial_state(ctx, raw, model, state_kinds, params):
+    """``(M, m)`` with x_0 = M θ + m from ``initial_state: {state: expression}``.
+
+    Each expression may use the parameters and constants; it must be affine in
+    the parameters (checked at seeded points). An integer state needs integer
+    coefficients and may use integer parameters only.
+    """
+    from .expressions import ExpressionError, evaluate
+
+    path = ("initial_state",)
+    m = _mapping(ctx, raw, path)
+    names = list(model.state_names)
+    for k in m:
+        if k not in names:
+            close = difflib.get_close_matches(str(k), names, n=1)
+            hint = f"did you mean {close[0]!r}?" if close else f"the states are {', '.join(names)}"
+            raise ctx.err(path + (k,), f"not a state; {hint}")
+    missing = [n for n in names if n not in m]
+    if missing:
+        raise ctx.err(path, "missing an expression for " + ", ".join(repr(n) for n in missing))
+    pnames = [p.name for p in params]
+    n_theta = len(pnames)
+    rng = np.random.default_rng(0)
+    M, m0 = np.zeros((len(names), n_theta)), np.zeros(len(names))
+    for j, sname in enumerate(names):
+        p = path + (sname,)
+        text = m[sname]
+        if isinstance(text, bool) or not isinstance(text, (str, int, float)):
+            raise ctx.err(p, f"expected an expression of the parameters such as \"p - p_ref\", got {_describe(text)}")
+        text = str(text)
+
+        def at(theta, text=text, p=p):
+            env = dict(ctx.names)
+            env.update(zip(pnames, (float(t) for t in theta)))
+            try:
+                return evaluate(text, env)
+            except ExpressionError as exc:
+                raise ctx.err(p, str(exc)) from None
+
+        m0[j] = at(np.zeros(n_theta))
+        for i in range(n_theta):
+            e = np.zeros(n_theta)
+            e[i] = 1.0
+            M[j, i] = at(e) - m0[j]
+        for _ in range(_AFFINE_CHECKS):
+            t = rng.uniform(-10.0, 10.0, n_theta)
+            want = M[j] @ t + m0[j]
+            got = at(t)
+            if not abs(got - want) <= 1e-9 * max(1.0, abs(want), float(np.abs(M[j]).sum()) * 10):
+                raise ctx.err(p, "must be affine in the parameters (a sum of constant multiples of them plus a constant)")
+        if not (np.all(np.isfinite(M[j])) and math.isfinite(m0[j])):
+            raise ctx.err(p, "not finite")
+        if len(state_kinds) > j and state_kinds[j] == "integer":
+            if not (np.allclose(M[j], np.round(M[j]), rtol=0, atol=1e-12) and abs(m0[j] - round(m0[j])) <= 1e-12):
+                raise ctx.err(p, f"integer state {sname!r} needs integer coefficients")
+            for i in np.flatnonzero(M[j]):
+                if not params[i].integer:
+                    raise ctx.err(p, f"integer state {sname!r} depends on {pnames[i]!r}, which is not an integer parameter (give it type: integer)")
+            M[j], m0[j] = np.round(M[j]), round(m0[j])
+    return freeze(M), freeze(m0)

@@ -75,13 +75,16 @@ class VerifyReport:
         }
 
 
-def sample_parameters(partition, n: int, seed: int = 0, facet_fraction: float = 0.25, facet_step: float = 1e-5) -> np.ndarray:
+def sample_parameters(partition, n: int, seed: int = 0, facet_fraction: float = 0.25, facet_step: float = 1e-5,
+                      integer=None) -> np.ndarray:
     """``n`` parameter samples: uniform in the box, and a fraction near region facets.
 
     Facet points: from a region's interior point walk along a random direction
     to the first facet hit, then step ``facet_step`` (relative to the box size)
     to either side of it. Boundary points of the feasible set are included this
-    way too, from both sides.
+    way too, from both sides. Entries flagged in ``integer`` (integer
+    parameters) are rounded to the nearest integer in the box: there facet
+    points become the lattice points on either side of a region boundary.
     """
     rng = np.random.default_rng(seed)
     lb, ub = np.asarray(partition.theta_lb, float), np.asarray(partition.theta_ub, float)
@@ -107,7 +110,12 @@ def sample_parameters(partition, n: int, seed: int = 0, facet_fraction: float = 
                 facet.append(x)
     if facet:
         pts.append(np.array(facet[:n_facet]))
-    return np.vstack(pts)
+    out = np.vstack(pts)
+    if integer is not None and np.any(integer):
+        integer = np.asarray(integer, bool)
+        lo, hi = np.ceil(lb[integer] - 1e-9), np.floor(ub[integer] + 1e-9)
+        out[:, integer] = np.clip(np.round(out[:, integer]), lo, hi)
+    return out
 
 
 def verify_partition(problem, partition, solver, *, samples: int = 2000, seed: int = 0, tiebreak: str = "obj",
@@ -121,7 +129,8 @@ def verify_partition(problem, partition, solver, *, samples: int = 2000, seed: i
     without a ``feasibility_margin`` method get no such allowance.
     """
     t0 = time.perf_counter()
-    thetas = sample_parameters(partition, samples, seed)
+    integer = getattr(problem, "theta_integer", None)
+    thetas = sample_parameters(partition, samples, seed, integer=integer)
     report = VerifyReport(name=partition.name, samples=len(thetas), solver=getattr(solver, "name", ""),
                           tiebreak=tiebreak, module_checked=module is not None)
     func = getattr(module, partition.name) if module is not None else None

@@ -340,19 +340,40 @@ def test_default_scenario_by_name_or_stem():
 
 
 def test_flappy_pro_model_is_the_game_frame_by_frame():
-    """problems/flappy_pro.yaml predicts the engine's next (centre, v) exactly, for every flap pattern."""
-    from empc_cli.compile import predict
+    """problems/flappy_pro.yaml's motions predict the engine's next frame exactly, for every flap pattern.
+
+    x = (e, v, d, dr) in the coordinates of the pipe ahead at frame 0: each
+    frame the mode of the motion (fall for v ≤ 9, glide for v ≥ 9, flap)
+    applies whatever the phase, and the pipe moves 4 px.
+    """
     from empc_cli.loader import load_problem
 
     problem = load_problem(ROOT / "problems" / "flappy_pro.yaml")
+    motions = {}
+    for md in problem.model.modes:
+        kind = md.name.split("_")[0]
+        A, f = np.asarray(md.A), np.asarray(md.f)
+        if kind in motions:  # every phase has the same motion
+            assert np.array_equal(A, motions[kind][0]) and np.array_equal(f, motions[kind][1]), md.name
+        motions[kind] = (A, f)
+    assert sorted(motions) == ["fall", "flap", "glide"]
     rng = np.random.default_rng(4)
-    N = problem.horizon
     for _ in range(200):
         y, v = int(rng.integers(0, 300)), int(rng.integers(-9, 11))
-        flaps = rng.integers(0, 2, N)
-        x, _, _ = predict(problem, np.array([y + 12.0, v, 200.0]), flaps.astype(float))
+        flaps = rng.integers(0, 2, 48)
         g = fresh(y, v)
-        for k in range(N):
-            assert (x[k, 0], x[k, 1]) == (g.y + 12, g.v)
+        tp = g.target_pipe()
+        i = g.pipes.index(tp)
+        nxt = g.pipes[i + 1]
+        theta = np.array([g.y + 12.0, g.v, tp.gap_centre, nxt.gap_centre, tp.x + 52 - 57])
+        x = problem.split_theta(theta)["x0"]
+        for k in range(48):
+            assert (x[0] + tp.gap_centre, x[1], x[2]) == (g.y + 12, g.v, tp.x + 52 - 57)
+            assert x[3] == nxt.gap_centre - tp.gap_centre
+            kind = "flap" if flaps[k] else ("fall" if x[1] <= 9 else "glide")
+            A, f = motions[kind]
+            x = A @ x + f
+            if g.y + 10 > 370 or (flaps[k] and g.y <= -48):
+                break  # the game clamps the move at the ground and ignores flaps above the screen
             g.step(bool(flaps[k]))
-        assert (x[N, 0], x[N, 1]) == (g.y + 12, g.v)
+            g.crashed = False

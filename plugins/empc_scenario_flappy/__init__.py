@@ -31,7 +31,8 @@ an error (:class:`~empc_cli.errors.PluginError` naming it: exit 2 in the CLI).
 Options of :meth:`FlappyScenario.run` (a mapping; all optional):
 ``games`` (10), ``seed`` (0; game i uses ``random.Random(seed + i)``),
 ``max_pipes`` (None: stop a game when its score reaches it), ``max_frames``
-(safety cap per game, default :data:`MAX_FRAMES`), ``aim`` ("centre"/"top"),
+(safety cap per game, default :data:`MAX_FRAMES`, or ``max_pipes`` ×
+:data:`FRAMES_PER_PIPE` when that is more), ``aim`` ("centre"/"top"),
 ``render`` (path ``.gif``/``.png`` or None: frames of the first game),
 ``render_every`` (2), ``render_frames`` (300: most frames recorded),
 ``window`` (False: play in a real pygame window at 30 fps), ``progress``
@@ -56,7 +57,8 @@ __all__ = ["scenario", "FlappyScenario", "play_game", "Game"]
 
 #: Parameter names the scenario can supply (see the module docstring).
 VOCABULARY = ("p", "v", "p_ref", "p_ref_next", "dx", "gap_top")
-MAX_FRAMES = 100_000      # per game: about 2,700 pipes, 55 minutes of play at 30 fps
+MAX_FRAMES = 100_000      # per game without max_pipes: about 2,700 pipes, 55 minutes of play at 30 fps
+FRAMES_PER_PIPE = 40      # a pipe passes every 36 or 38 frames; with max_pipes the cap is max_pipes × this
 PROGRESS_EVERY = 2_000
 TRACE_FRAMES = 3_000      # frames of the first game kept by options["trace"]
 
@@ -165,7 +167,8 @@ class FlappyScenario:
         games = int(options.get("games", 10))
         seed = int(options.get("seed", 0))
         max_pipes = options.get("max_pipes")
-        max_frames = int(options.get("max_frames") or MAX_FRAMES)
+        default_cap = MAX_FRAMES if not max_pipes else max(MAX_FRAMES, int(max_pipes) * FRAMES_PER_PIPE)
+        max_frames = int(options.get("max_frames") or default_cap)
         aim = options.get("aim", "centre")
         if aim not in ("centre", "top"):
             raise ValueError(f"aim: must be 'centre' or 'top', got {aim!r}")

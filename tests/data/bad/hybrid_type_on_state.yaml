@@ -1,4 +1,4 @@
-# expect: model.states[0].type: unknown key
+# expect: model.states[0].type: expected one of continuous, integer, got 'binary'
 model:
   A: [[1, 1], [0, 1]]
   B: [[0.5], [1]]
