@@ -15,7 +15,9 @@ in the same order, identical arrays).
 standard normal; b = 1 + U(0, 1); Θ = [−1, 1]^p, the generator of
 benchmarks/solve.py) of growing size: regions, seconds and microseconds per
 region, so the cost per region shows how the explorer scales with the
-partition's size.
+partition's size; then (up to ``--mpqp-parallel-max`` regions) the same solve
+with ``--jobs`` workers — the frontier in batches and the region build in the
+workers — its speed-up and whether its regions are the serial ones.
 
 Numbers on a shared 2-core machine are noisy; compare ratios within one run.
 """
@@ -72,19 +74,31 @@ def hybrid(max_n: int, jobs: int) -> None:
               f"  {'yes' if same(a, b) else 'NO'}", flush=True)
 
 
-def mpqp() -> None:
+def same_regions(a, b) -> bool:
+    return len(a) == len(b) and all(ra.active == rb.active and all(np.array_equal(getattr(ra, f), getattr(rb, f))
+                                                                   for f in ("H", "h", "K", "k", "point"))
+                                    for ra, rb in zip(a, b))
+
+
+def mpqp(jobs: int, max_regions_parallel: int) -> None:
     from solve import _random_mpqp
 
     backend = default_registry().get("backend", "mpqp")
-    print("mpqp: seeded random mpQPs (n_z x n_theta x rows)")
-    print(f"{'problem':<16}{'regions':>9}{'seconds':>10}{'us/region':>11}")
+    print(f"mpqp: seeded random mpQPs (n_z x n_theta x rows), serial vs --jobs {jobs}")
+    print(f"{'problem':<16}{'regions':>9}{'serial s':>10}{'us/region':>11}{'jobs s':>9}{'speed-up':>10}  identical")
     for n_z, p, m, seed in RANDOM:
         prog = _random_mpqp(n_z, p, m, seed)
         t0 = time.perf_counter()
         res = backend.solve(prog, SolveOptions())
         dt = time.perf_counter() - t0
         M = len(res.regions)
-        print(f"{f'rand_{n_z}x{p}x{m}':<16}{M:>9}{dt:>10.2f}{1e6 * dt / max(M, 1):>11.0f}", flush=True)
+        line = f"{f'rand_{n_z}x{p}x{m}':<16}{M:>9}{dt:>10.2f}{1e6 * dt / max(M, 1):>11.0f}"
+        if jobs > 1 and M <= max_regions_parallel:
+            t0 = time.perf_counter()
+            par = backend.solve(prog, SolveOptions(jobs=jobs))
+            tp = time.perf_counter() - t0
+            line += f"{tp:>9.2f}{dt / tp:>10.2f}  {'yes' if same_regions(res.regions, par.regions) else 'NO'}"
+        print(line, flush=True)
 
 
 def main(argv=None) -> int:
@@ -92,11 +106,13 @@ def main(argv=None) -> int:
     ap.add_argument("--max-n", type=int, default=8, help="largest flappy horizon (default: %(default)s)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes of the parallel run (default: %(default)s)")
     ap.add_argument("--only", choices=("hybrid", "mpqp"))
+    ap.add_argument("--mpqp-parallel-max", type=int, default=5000,
+                    help="run the mpQP --jobs comparison only up to this many regions (default: %(default)s)")
     args = ap.parse_args(argv)
     if args.only in (None, "hybrid"):
         hybrid(args.max_n, args.jobs)
     if args.only in (None, "mpqp"):
-        mpqp()
+        mpqp(args.jobs, args.mpqp_parallel_max)
     return 0
 
 

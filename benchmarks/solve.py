@@ -4,6 +4,7 @@
     .venv/bin/python benchmarks/solve.py                 # every problem (several minutes)
     .venv/bin/python benchmarks/solve.py --quick         # a small subset
     .venv/bin/python benchmarks/solve.py --only drone_xN --only 'di_N1*'
+    .venv/bin/python benchmarks/solve.py --algorithms '' --jobs 2   # empc only, 2 worker processes
 
 Problems: the double integrator (problems/double_integrator.yaml) with the
 horizon substituted (N = 2, 5, 10, 15, 20), problems/drone.yaml,
@@ -221,12 +222,12 @@ def run_ppopt(prog, algorithm: str, solvers: str, repeat: int, timeout: float):
 
 
 # --------------------------------------------------------------------- empc
-def run_empc(prog, repeat: int):
+def run_empc(prog, repeat: int, jobs: int = 1):
     backend = default_registry().get("backend", "mplp" if prog.kind == "mplp" else "mpqp")
     times, res = [], None
     for _ in range(repeat):
         t0 = time.perf_counter()
-        res = backend.solve(prog, SolveOptions())
+        res = backend.solve(prog, SolveOptions(jobs=jobs))
         times.append(time.perf_counter() - t0)
         if times[-1] > LONG_RUN:
             break
@@ -341,6 +342,8 @@ def main() -> None:
                     help="seconds per PPOPT run (default: 120; 30 with --quick)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per tool; the median is printed (default: %(default)s)")
     ap.add_argument("--samples", type=int, default=2000, help="sampled θ for the check (default: %(default)s)")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="empc --jobs: worker processes for the mpQP frontier and region build (default: %(default)s)")
     args = ap.parse_args()
     if args.timeout is None:
         args.timeout = 30.0 if args.quick else 120.0
@@ -372,7 +375,7 @@ def main() -> None:
         dims = f"{prog.n_z}/{prog.n_constraints}/{prog.n_theta}"
         thetas, ref = reference(prog, args.samples)
         rows = []
-        times, regs = run_empc(prog, args.repeat)
+        times, regs = run_empc(prog, args.repeat, args.jobs)
         rows.append(("empc " + ("mplp" if prog.kind == "mplp" else "mpqp"), "ok", times, regs))
         for algo in algorithms:
             status, t, r = run_ppopt(prog, algo, args.ppopt_solvers, args.repeat, args.timeout)

@@ -96,3 +96,91 @@ def test_cli_usage_errors(workdir, cli):
         res = cli("solve", "problems/flappy.yaml", *args)
         assert res.exit_code == 2 and what in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
         assert not (workdir / "out").exists()
+
+
+# ---------------------------------------------------------------- mpQP frontier in batches (--jobs)
+def _random_mpqp(n_z, p, m, seed):
+    """The seeded random mpQP of benchmarks/solve.py (H = M'M + I; b = 1 + U(0, 1); Θ = [−1, 1]^p)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from solve import _random_mpqp as make
+
+    return make(n_z, p, m, seed)
+
+
+def assert_same_regions(a, b):
+    assert [r.active for r in a] == [r.active for r in b]
+    for ra, rb in zip(a, b):
+        for field in ("H", "h", "K", "k", "point"):
+            np.testing.assert_array_equal(getattr(ra, field), getattr(rb, field))
+        assert ra.radius == rb.radius
+
+
+def test_worker_pool_reuses_workers():
+    from empc_cli.executors import WorkerPool
+
+    with WorkerPool(jobs=2) as pool:
+        assert pool.parallel
+        assert pool.map(_square, 2, range(7)) == [2 * i * i for i in range(7)]
+        assert list(pool.imap(_square, 1, [3, 4])) == [9, 16]
+        assert pool.map(_square, 1, []) == []
+    assert not WorkerPool().parallel
+    with pytest.raises(PluginError, match="only with --executor dask"):
+        WorkerPool(scheduler="tcp://127.0.0.1:1")
+
+
+@pytest.mark.parametrize("size", [(12, 3, 36, 12)])
+def test_mpqp_jobs_identical(size, monkeypatch):
+    """Batched frontier (factorizations and LDP tests in 2 workers) and parallel build == the serial run."""
+    import empc_backend_mpqp
+    import empc_backend_mpqp.explore as explore
+    from empc_cli.registry import default_registry
+
+    # small batches, so that this ~1500-region problem runs many of them
+    monkeypatch.setattr(explore, "BATCH_PER_JOB", 32)
+    monkeypatch.setattr(explore, "MIN_BATCH", 8)
+    monkeypatch.setattr(empc_backend_mpqp, "PARALLEL_MIN_REGIONS", 1)
+    backend = default_registry().get("backend", "mpqp")
+    prog = _random_mpqp(*size)
+    serial = backend.solve(prog, SolveOptions())
+    parallel = backend.solve(prog, SolveOptions(jobs=2))
+    assert len(serial.regions) > 1000
+    assert parallel.stats["batches"] > 10
+    assert_same_regions(serial.regions, parallel.regions)
+    assert parallel.stats["candidates"] == serial.stats["candidates"]
+
+
+def test_mpqp_max_regions_parallel_identical(monkeypatch):
+    """Truncation (max_regions) stops at the same set when the frontier runs in batches."""
+    import empc_backend_mpqp.explore as explore
+    from empc_cli.registry import default_registry
+
+    monkeypatch.setattr(explore, "BATCH_PER_JOB", 16)
+    monkeypatch.setattr(explore, "MIN_BATCH", 4)
+    backend = default_registry().get("backend", "mpqp")
+    prog = _random_mpqp(10, 3, 30, 2)
+    serial = backend.solve(prog, SolveOptions(max_regions=200))
+    parallel = backend.solve(prog, SolveOptions(max_regions=200, jobs=2))
+    assert len(serial.regions) == 200
+    assert_same_regions(serial.regions, parallel.regions)
+
+
+def test_mpqp_dask_identical(monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    import empc_backend_mpqp
+    import empc_backend_mpqp.explore as explore
+    from empc_cli.registry import default_registry
+
+    monkeypatch.setattr(explore, "BATCH_PER_JOB", 64)
+    monkeypatch.setattr(explore, "MIN_BATCH", 8)
+    monkeypatch.setattr(empc_backend_mpqp, "PARALLEL_MIN_REGIONS", 1)
+    backend = default_registry().get("backend", "mpqp")
+    prog = _random_mpqp(10, 3, 30, 2)
+    serial = backend.solve(prog, SolveOptions())
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        on_dask = backend.solve(prog, SolveOptions(executor="dask", scheduler=cluster.scheduler_address))
+    assert on_dask.stats["batches"] >= 1
+    assert_same_regions(serial.regions, on_dask.regions)

@@ -37,6 +37,13 @@ with unit rows:
 * audit: every facet's Chebyshev centre, stepped ``audit_step`` outward,
   must be outside Θ_feas or in a region; a failing point seeds a new round.
 
+LPs that a bound answers are not solved: a facet with ‖a‖₁ ≤ h lies on the
+box (the facet LP's θ columns are the box); when the LP is feasible at the
+2^p box vertices Θ_feas is the whole box (it is convex), so every facet LP
+is ‖a‖₁ ≤ h and every feasibility LP inside the box is "feasible"
+(:meth:`Geometry.whole_box`). The audit reuses each covered facet's centre
+and skips facets on Θ's own rows (a step beyond them leaves Θ).
+
 When every facet of every region is on the boundary of Θ_feas or covered by
 other regions, the union of the regions is Θ_feas (a segment from a covered
 to an uncovered interior point would leave the union through a covered
@@ -178,13 +185,16 @@ class Geometry:
         self.sigs: dict = {}
         self.stats = dict(point_solves=0, qp_failures=0, lower_dimensional_sets=0, dual_infeasible_sets=0,
                           facets=0, boundary_facets=0, pieces=0, step_retries=0, boundary_by_step=0,
-                          unresolved_pieces=0, audit_points=0, audit_reseeds=0, rounds=0, facet_lps=0)
+                          unresolved_pieces=0, audit_points=0, audit_reseeds=0, rounds=0, facet_lps=0,
+                          facet_bounds=0, box_vertex_lps=0, lps_saved=0, audit_box_facets=0)
         self.eps = None
         rng = np.random.default_rng(0)
         self._pert = [PERTURB * rng.random(self.m) * np.maximum(1.0, np.abs(self.b)) for _ in range(3)] + [None]
         self._feas = None
         self._oracle = None
         self._yu = None
+        self._whole = None  # whether Θ_feas is the whole box (decided once, lazily)
+        self._facet_geo = {}  # (region, facet) → (U, t0, centre, radius) of the facet, for the audit
 
     # ------------------------------------------------------------- points
     def theta(self, t):
@@ -200,10 +210,52 @@ class Geometry:
 
         if self._oracle is None:
             self._oracle = LPOracle(self.P)
+        if np.all(np.abs(t) <= 1.0) and self.whole_box():
+            self.stats["lps_saved"] += 1
+            return True
         st, _, _ = self._oracle.solve(self.theta(t))
         if st == UNBOUNDED:
             raise GeometryError(f"unbounded at θ = {self.theta(t)}")
         return st != INFEASIBLE
+
+    #: Largest p for which :meth:`whole_box` tests the 2^p box vertices.
+    WHOLE_BOX_MAX_P = 8
+
+    def whole_box(self):
+        """Whether the LP is feasible (and bounded) on all of Θ, which must be the box [−1, 1]^p.
+
+        Θ_feas is convex, so feasibility at the 2^p vertices proves it: then
+        every θ in the box has a finite LP optimum (with F = 0 boundedness does
+        not depend on θ), and the facet and feasibility LPs have known answers.
+        Decided once, with 2^p oracle LPs, when p ≤ ``WHOLE_BOX_MAX_P`` and Θ's
+        rows are all implied by the box.
+        """
+        if self._whole is None:
+            from itertools import product
+
+            from .lp import OPTIMAL, LPOracle
+
+            ok = (self.p <= self.WHOLE_BOX_MAX_P and not self.theta_empty
+                  and bool(np.all(np.abs(self.TG).sum(axis=1) <= self.Tg)))
+            if ok:
+                if self._oracle is None:
+                    self._oracle = LPOracle(self.P)
+                for signs in product((-1.0, 1.0), repeat=self.p):
+                    self.stats["box_vertex_lps"] += 1
+                    st, _, _ = self._oracle.solve(self.theta(np.array(signs)))
+                    if st != OPTIMAL:
+                        ok = False
+                        break
+            self._whole = ok
+        return self._whole
+
+    def _on_box_facet(self, a, h):
+        """Whether a'θ ≤ h is (to 1e-12) a row of Θ's box, with h no smaller than the box's offset."""
+        TG, Tg = self.TG, self.Tg
+        if not TG.shape[0]:
+            return False
+        close = np.abs(TG - a).max(axis=1) <= 1e-12
+        return bool(np.any(close & (h >= Tg - 1e-8)))
 
     def _qp(self, t, pert, eps):
         w = self.b + self.S @ t
@@ -370,8 +422,21 @@ class Geometry:
 
     # --------------------------------------------------------- facet LPs
     def facet_on_boundary(self, a, h):
-        """Whether a'θ ≤ h holds on all of Θ_feas (one LP in (z, θ))."""
+        """Whether a'θ ≤ h holds on all of Θ_feas (one LP in (z, θ), unless a bound decides).
+
+        The LP's θ columns are bounded by the box, so its value is at most
+        ‖a‖₁ (up to HiGHS' 1e-10 feasibility tolerance): ‖a‖₁ ≤ h settles it
+        (every facet on the box). When Θ_feas is the whole box
+        (:meth:`whole_box`) the LP's value is ‖a‖₁ itself.
+        """
         n, p = self.n, self.p
+        a1 = float(np.abs(a).sum())
+        if a1 * (1.0 + 2e-10) <= h + 1e-9:
+            self.stats["facet_bounds"] += 1
+            return True
+        if self.whole_box():
+            self.stats["facet_bounds"] += 1
+            return a1 <= h + 1e-9
         if self._feas is None:
             hs = new_highs()
             hs.setOptionValue("presolve", "off")
@@ -523,6 +588,8 @@ class Geometry:
         t0 = h * a
         rest = np.delete(np.arange(reg.H.shape[0]), i)
         pieces = [self._piece(reg.H[rest] @ U, reg.h[rest] - reg.H[rest] @ t0)]
+        first = self._centre(pieces[0])
+        self._facet_geo[(ri, i)] = (U, t0) + tuple(first)  # the audit's point, computed once
         u = self._yunit(p - 1)
         guard = 0
         while pieces:
@@ -531,7 +598,7 @@ class Geometry:
                 self.stats["unresolved_pieces"] += len(pieces)
                 return
             piece = pieces.pop()
-            cy, r = self._centre(piece)
+            cy, r = first if guard == 1 else self._centre(piece)
             if r <= facet_tol:
                 continue
             self.stats["pieces"] += 1
@@ -654,14 +721,22 @@ class Geometry:
         """Scaled points just beyond facet centres that are LP-feasible and in no region."""
         missing = []
         p = self.p
-        for reg in self.regions:
+        for ri, reg in enumerate(self.regions):
             for i in range(reg.H.shape[0]):
                 a, h = reg.H[i], reg.h[i]
-                rest = np.delete(np.arange(reg.H.shape[0]), i)
-                Qf, _ = np.linalg.qr(a.reshape(p, 1), mode="complete")
-                U = Qf[:, 1:]
-                t0 = h * a
-                cy, r = self._cheb_y(reg.H[rest] @ U, reg.h[rest] - reg.H[rest] @ t0)
+                known = self._facet_geo.get((ri, i))
+                if known is not None:
+                    U, t0, cy, r = known
+                elif self._on_box_facet(a, h):
+                    # a step beyond a facet of the box leaves Θ wherever the facet's centre is
+                    self.stats["audit_box_facets"] += 1
+                    continue
+                else:
+                    rest = np.delete(np.arange(reg.H.shape[0]), i)
+                    Qf, _ = np.linalg.qr(a.reshape(p, 1), mode="complete")
+                    U = Qf[:, 1:]
+                    t0 = h * a
+                    cy, r = self._cheb_y(reg.H[rest] @ U, reg.h[rest] - reg.H[rest] @ t0)
                 if cy is None or r <= self.region_tol / 2:
                     continue
                 x = t0 + U @ cy + AUDIT_STEP * a

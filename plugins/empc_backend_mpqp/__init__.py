@@ -28,16 +28,19 @@ import time
 import numpy as np
 
 from empc_cli.errors import BackendError
+from empc_cli.executors import WorkerPool
 from empc_cli.plugin_api import BackendResult, Capabilities, SolveOptions
 
 from .explore import Explorer
 from .kkt import LDPEvaluator, NullSpaceEvaluator
 from .lp import FeasibilityTest, LinearPrograms
 from .preprocess import scale_program
-from .regions import build_region
+from .regions import build_batch, build_inputs, build_region
 
 __version__ = "0.1.0"
 
+#: With ``jobs > 1`` (or Dask), partitions of at least this many regions are built in the workers.
+PARALLEL_MIN_REGIONS = 256
 #: Condition number of H above which the LDP transform is not trusted.
 MAX_COND = 1e10
 
@@ -174,13 +177,30 @@ class MPQPBackend:
             raise BackendError(f"mpqp backend: unknown seeds option {seeds!r} (axes, centre)")
         explorer = Explorer(sp, ev, tester, lps, slack, max_regions=options.max_regions, progress=progress,
                             seeds=seeds)
-        sets = explorer.run()
-        lp_before = lps.count
-        t_build = time.perf_counter()
         redundancy = extra.get("redundancy", "daqp")
         if redundancy not in ("daqp", "highs"):
             raise BackendError(f"mpqp backend: unknown redundancy method {redundancy!r} (daqp, highs)")
-        regions = [build_region(sp, ev, explorer, act, lps, redundancy) for act in sets]
+        jobs = max(1, int(options.jobs or 1))
+        executor = getattr(options, "executor", "local") or "local"
+        with WorkerPool(jobs, executor, getattr(options, "scheduler", None)) as pool:
+            # --jobs: the frontier in batches (factorizations and LDP tests in the workers), then
+            # the regions' LPs; both are functions of each set alone, so the result is the serial one
+            sets = explorer.run(pool if pool.parallel else None)
+            lp_before = lps.count
+            t_build = time.perf_counter()
+            if pool.parallel and len(sets) >= PARALLEL_MIN_REGIONS:
+                # the rows and certificates come from the explorer (here); the LPs run in the workers
+                inputs = [build_inputs(explorer, act) for act in sets]
+                size = max(64, -(-len(inputs) // (4 * jobs)))
+                batches = [inputs[i:i + size] for i in range(0, len(inputs), size)]
+                regions = []
+                for regs, counts in pool.map(build_batch, (sp, ev, redundancy), batches, chunksize=1):
+                    regions.extend(regs)
+                    lps.count += counts["count"]
+                    lps.daqp_lps += counts["daqp_lps"]
+                    lps.ball_fallbacks += counts["ball_fallbacks"]
+            else:
+                regions = [build_region(sp, ev, explorer, act, lps, redundancy) for act in sets]
         regions.sort(key=lambda r: r.active)
         stats.update(explorer.stats)
         stats.update(

@@ -69,6 +69,60 @@ EXACT_DEPENDENCE = 1e-14
 PROVEN_EMPTY = -1
 
 
+#: Frontier sets per worker in one batch of the parallel exploration (``jobs > 1``).
+BATCH_PER_JOB = 256
+#: A queue shorter than this is explored serially even with workers.
+MIN_BATCH = 64
+
+
+class _Pending:
+    """The neighbours of one expanded set, waiting for their LDP tests (batch mode)."""
+
+    __slots__ = ("kids", "out")
+
+    def __init__(self, kids, out):
+        self.kids, self.out = kids, out
+
+
+class _Optimal:
+    """A popped set found optimal by its own test (batch mode): stored when the log is replayed."""
+
+    __slots__ = ("tup", "mask", "status")
+
+    def __init__(self, tup, mask, status):
+        self.tup, self.mask, self.status = tup, mask, status
+
+
+def _factorize(ev, tups):
+    """Worker: :meth:`LDPEvaluator.node` of each set (a function of the set alone)."""
+    return [ev.node(np.fromiter(t, dtype=np.intp, count=len(t))) for t in tups]
+
+
+_TESTERS = {}
+
+
+def _ldp_test(shared, systems):
+    """Worker: the LDP classification of each (G, g) system (cold-started DAQP: a function of the system)."""
+    from .lp import FeasibilityTest, LinearPrograms
+
+    tester = _TESTERS.get(shared)
+    if tester is None:
+        tester = _TESTERS[shared] = FeasibilityTest(shrink=shared[0], slack=shared[1], lps=LinearPrograms())
+    return [tester.test(G, g) for G, g in systems]
+
+
+def _pool_map(pool, fn, shared, items, jobs):
+    """``fn(shared, chunk)`` over ``jobs`` · 2 chunks of ``items`` in the pool, flattened in item order."""
+    if not items:
+        return []
+    k = max(1, -(-len(items) // (2 * jobs)))
+    chunks = [items[i:i + k] for i in range(0, len(items), k)]
+    out = []
+    for part in pool.map(fn, shared, chunks, chunksize=1):
+        out.extend(part)
+    return out
+
+
 class Explorer:
     """Explore the active sets of a :class:`ScaledProgram`.
 
@@ -158,12 +212,9 @@ class Explorer:
         nrm = nrm[keep]
         return arr, G[keep] / nrm[:, None], g[keep] / nrm, X, origin[keep]
 
-    def _test_phi(self, Phi3):
-        """Status (EMPTY, LOWDIM or FULL) of each region {t ∈ Θ : Phi3[c](t) ≥ 0 on the inequality rows}.
-
-        The same rows and zero-row rule as :meth:`classify`; a row that is
-        negative on the whole slack-relaxed box settles EMPTY without a solve.
-        """
+    def _phi_tests(self, Phi3):
+        """(statuses, tests) for :meth:`_test_phi`: PROVEN_EMPTY where the box certificate settles it, and
+        the (index, G, g) systems still to classify with the LDP test."""
         sp = self.sp
         slack = self.slack
         P = Phi3[:, self.ineq_idx, :]
@@ -184,7 +235,7 @@ class Explorer:
         live = np.flatnonzero(~empty)
         out = [PROVEN_EMPTY] * P.shape[0]
         if not live.size:
-            return out
+            return out, []
         nI, nT = G.shape[1], sp.TG.shape[0]
         Gb = np.empty((live.size, nI + nT, G.shape[2]))
         gb = np.empty((live.size, nI + nT))
@@ -192,14 +243,26 @@ class Explorer:
         Gb[:, nI:] = sp.TG
         gb[:, :nI] = g[live]
         gb[:, nI:] = sp.Tg
-        test = self.tester.test
+        tests = []
         keep = np.ones(nI + nT, bool)
         for k, c in enumerate(live):
             if anyzero[c]:
                 keep[:nI] = ~zero[c]
-                out[c] = test(Gb[k][keep], gb[k][keep])
+                tests.append((int(c), Gb[k][keep], gb[k][keep]))
             else:
-                out[c] = test(Gb[k], gb[k])
+                tests.append((int(c), Gb[k], gb[k]))
+        return out, tests
+
+    def _test_phi(self, Phi3):
+        """Status (EMPTY, LOWDIM or FULL) of each region {t ∈ Θ : Phi3[c](t) ≥ 0 on the inequality rows}.
+
+        The same rows and zero-row rule as :meth:`classify`; a row that is
+        negative on the whole slack-relaxed box settles EMPTY without a solve.
+        """
+        out, tests = self._phi_tests(Phi3)
+        test = self.tester.test
+        for c, G, g in tests:
+            out[c] = test(G, g)
         return out
 
     # ---------------------------------------------------------------- seeds
@@ -303,8 +366,18 @@ class Explorer:
             act = act[self._ineq_mask[act]]
         return np.flatnonzero(self.co.allowed(cand, act))
 
-    def run(self):
-        """Explore; returns the sorted list of full-dimensional active sets (tuples)."""
+    def run(self, pool=None):
+        """Explore; returns the sorted list of full-dimensional active sets (tuples).
+
+        ``pool`` (a :class:`~empc_cli.executors.WorkerPool` with workers) runs
+        the frontier in batches: the queue's first ``BATCH_PER_JOB · jobs``
+        sets are factorized by the workers, expanded here in queue order (all
+        the bookkeeping: which neighbours are new, the updates, the box
+        certificates) and the neighbours' LDP tests run in the workers; then
+        the queue operations are replayed in the serial order. Factorizations
+        and tests are functions of the set alone, so the sets, their order
+        and every row are the serial run's.
+        """
         sp = self.sp
         n = sp.n
         bits = self.bits
@@ -321,6 +394,14 @@ class Explorer:
         class _Stop(Exception):
             pass
 
+        target = [queue]  # where queue operations go: the queue, or a batch's log
+
+        def emit(entry):
+            target[0].append(entry)
+
+        log_mode = [False]
+        pending_tests = []  # (pending entry, kid index, G, g) of the current batch
+
         def tick(k=1):
             stats["candidates"] += k
             if self.progress is not None and stats["candidates"] >= next_progress[0]:
@@ -336,7 +417,7 @@ class Explorer:
         def push(tup, mask, ready=None):
             if mask not in seen:
                 seen[mask] = False
-                queue.append((tup, mask, ready))
+                emit((tup, mask, ready))
 
         def push_subsets(tup, mask, only=None):
             for pos, i in enumerate(tup):
@@ -417,7 +498,7 @@ class Explorer:
                             sw_j.append(j)
                             sw_kids.append((st_tup, sm))
                         else:
-                            queue.append((st_tup, sm, None))  # LICQ fails: handled as a popped set
+                            emit((st_tup, sm, None))  # LICQ fails: handled as a popped set
                 idx = np.flatnonzero(ok)
                 if idx.size:
                     blocks.append(Phi3[idx])
@@ -430,7 +511,16 @@ class Explorer:
             if not blocks:
                 return
             Phi_all = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
-            for (ct, cm), st in zip(kids, self._test_phi(Phi_all)):
+            if not log_mode[0]:
+                finish(kids, self._test_phi(Phi_all))
+                return
+            out, tests = self._phi_tests(Phi_all)
+            entry = _Pending(kids, out)
+            pending_tests.extend((entry, c, G, g) for c, G, g in tests)
+            emit(entry)
+
+        def finish(kids, statuses):
+            for (ct, cm), st in zip(kids, statuses):
                 if st <= EMPTY:
                     stats["empty"] += 1
                     seen[cm] = st == PROVEN_EMPTY
@@ -451,39 +541,81 @@ class Explorer:
                 mask |= bits[i]
             push(tup, mask)
 
+        def step(item, nd):
+            """One popped set (``nd``: its factorization, None when LICQ fails or |A| > n)."""
+            tup, mask, ready = item
+            if ready is None:
+                tick()
+            if not batch:
+                self._generic_step(tup, mask, push_subsets, push_supersets, store)
+                return
+            if ready is None:
+                if nd is None:
+                    stats["licq_failures"] += 1
+                    push_subsets(tup, mask, self._dependent_rows(tup))
+                    return
+                st = self._test_phi(nd["Phi"][None])[0]
+                if st <= EMPTY:
+                    stats["empty"] += 1
+                    seen[mask] = st == PROVEN_EMPTY
+                    return
+                if log_mode[0]:
+                    emit(_Optimal(tup, mask, st))
+                else:
+                    optimal(tup, mask, st)
+            else:
+                st = ready
+            if nd is None:
+                # classified optimal through an update, but a fresh factorization
+                # rejects it (borderline pivot): expand it the plain way.
+                push_subsets(tup, mask)
+                if len(tup) <= n:
+                    push_supersets(tup, mask)
+                return
+            if st == FULL:
+                self.full_nodes[tup] = (nd["X"], nd["Phi"])
+            expand(tup, mask, nd)
+
+        def node_of(tup):
+            return ev.node(np.fromiter(tup, dtype=np.intp, count=len(tup))) if len(tup) <= n else None
+
+        jobs = getattr(pool, "jobs", 1) if pool is not None and getattr(pool, "parallel", False) and batch else 0
+        size = BATCH_PER_JOB * max(jobs, 1)
+
         t0 = time.perf_counter()
         try:
             while queue:
-                tup, mask, ready = queue.popleft()
-                if ready is None:
-                    tick()
-                if not batch:
-                    self._generic_step(tup, mask, push_subsets, push_supersets, store)
+                if not jobs or len(queue) < MIN_BATCH:
+                    item = queue.popleft()
+                    step(item, node_of(item[0]) if batch else None)
                     continue
-                nd = ev.node(np.fromiter(tup, dtype=np.intp, count=len(tup))) if len(tup) <= n else None
-                if ready is None:
-                    if nd is None:
-                        stats["licq_failures"] += 1
-                        push_subsets(tup, mask, self._dependent_rows(tup))
-                        continue
-                    st = self._test_phi(nd["Phi"][None])[0]
-                    if st <= EMPTY:
-                        stats["empty"] += 1
-                        seen[mask] = st == PROVEN_EMPTY
-                        continue
-                    optimal(tup, mask, st)
-                else:
-                    st = ready
-                if nd is None:
-                    # classified optimal through an update, but a fresh factorization
-                    # rejects it (borderline pivot): expand it the plain way.
-                    push_subsets(tup, mask)
-                    if len(tup) <= n:
-                        push_supersets(tup, mask)
-                    continue
-                if st == FULL:
-                    self.full_nodes[tup] = (nd["X"], nd["Phi"])
-                expand(tup, mask, nd)
+                # a batch: the first ``size`` sets of the queue, in order
+                items = [queue.popleft() for _ in range(min(size, len(queue)))]
+                self.stats["batches"] = self.stats.get("batches", 0) + 1
+                want = [i for i, it in enumerate(items) if len(it[0]) <= n]
+                nodes = [None] * len(items)
+                for i, nd in zip(want, _pool_map(pool, _factorize, ev, [items[i][0] for i in want], jobs)):
+                    nodes[i] = nd
+                log = []
+                target[0], log_mode[0] = log, True
+                try:
+                    for item, nd in zip(items, nodes):
+                        step(item, nd)
+                finally:
+                    target[0], log_mode[0] = queue, False
+                shared = (self.tester.shrink, self.tester.slack)
+                systems = [(G, g) for _, _, G, g in pending_tests]
+                for (entry, c, _, _), st in zip(pending_tests, _pool_map(pool, _ldp_test, shared, systems, jobs)):
+                    entry.out[c] = st
+                stats["worker_ldp_systems"] = stats.get("worker_ldp_systems", 0) + len(systems)
+                pending_tests.clear()
+                for entry in log:  # the queue operations, in the serial order
+                    if isinstance(entry, _Pending):
+                        finish(entry.kids, entry.out)
+                    elif isinstance(entry, _Optimal):
+                        optimal(entry.tup, entry.mask, entry.status)
+                    else:
+                        queue.append(entry)
         except _Stop:
             pass
         stats["explore_seconds"] = time.perf_counter() - t0

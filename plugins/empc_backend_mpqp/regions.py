@@ -144,13 +144,36 @@ def _to_theta(sp, G, g):
 
 def build_region(sp, ev, explorer, act: tuple, lps, method="daqp") -> CriticalRegion:
     """The critical region of stored active set ``act`` in original θ units."""
-    arr, G, g, X, origin = explorer.region_rows(act)
+    return region_from_rows(sp, ev, build_inputs(explorer, act), lps, method)
+
+
+def build_inputs(explorer, act: tuple):
+    """What :func:`region_from_rows` needs from the exploration (its rows and redundancy certificate)."""
+    return explorer.region_rows(act), explorer.redundant_rows(act)
+
+
+def build_batch(shared, batch):
+    """Regions of a batch of :func:`build_inputs` (in a worker process): ``(regions, LP counts)``.
+
+    ``shared`` = (sp, ev, method). Every region is a function of its inputs
+    only — the LPs start cold — so the result is the serial one.
+    """
+    from .lp import LinearPrograms
+
+    sp, ev, method = shared
+    lps = LinearPrograms()
+    regions = [region_from_rows(sp, ev, inputs, lps, method) for inputs in batch]
+    return regions, dict(count=lps.count, daqp_lps=lps.daqp_lps, ball_fallbacks=lps.ball_fallbacks)
+
+
+def region_from_rows(sp, ev, inputs, lps, method="daqp") -> CriticalRegion:
+    """The critical region from its rows ``(arr, G, g, X, origin)`` and the certified-redundant mask."""
+    (arr, G, g, X, origin), certified = inputs
     # Box rows first: the box test assumes they are part of the system.
     isbox = _matches_box(G)
     order = np.argsort(~isbox, kind="stable")
     G, g, origin = G[order], g[order], origin[order]
     nbox = int(isbox.sum())
-    certified = explorer.redundant_rows(act)
     known = (origin >= 0) & certified[np.maximum(origin, 0)]
 
     free, mid, half = sp.free, sp.mid, sp.half
