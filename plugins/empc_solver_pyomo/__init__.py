@@ -228,6 +228,7 @@ class _Model:
                 cost = cost + t
         m.obj = pyo.Objective(expr=cost)
         self.m, self.nx, self.nu, self.N, self.modes = m, nx, nu, N, modes
+        self.u_lo, self.u_hi, self.pwa = u_lo, u_hi, pwa
         self.pyo = pyo
         self.solver = Highs()
         self.solver.config.load_solution = False
@@ -236,6 +237,42 @@ class _Model:
 
 
 _cache: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _possible_modes(problem, mod, theta):
+    """Per step k, which modes' domains the states reachable from this θ can meet (interval propagation).
+
+    The big-M model is built once for the whole θ box; at a given θ many
+    modes are out of reach (a clock state, for instance, is known exactly),
+    and fixing their indicators to 0 shrinks the MILP. Returns None when at
+    some step no mode can apply (the problem is infeasible at θ).
+    """
+    cons = problem.constraints
+    x0 = problem.split_theta(theta)["x0"]
+    lo, hi = x0.copy(), x0.copy()
+    out = []
+    for k in range(mod.N):
+        box_lo, box_hi = np.r_[lo, mod.u_lo[k]], np.r_[hi, mod.u_hi[k]]
+        ok = np.zeros(len(mod.modes), bool)
+        los, his = [], []
+        for j, md in enumerate(mod.modes):
+            G = np.hstack([md.Ex, md.Eu])
+            if G.shape[0]:
+                rlo, _ = _interval_affine(G, box_lo, box_hi, np.zeros(G.shape[0]))
+                if np.any(rlo > np.asarray(md.e, float) + 1e-9):
+                    continue
+            ok[j] = True
+            wl, wh = _interval_affine(np.hstack([md.A, md.B]), box_lo, box_hi, md.f)
+            los.append(wl)
+            his.append(wh)
+        if not ok.any():
+            return None
+        out.append(ok)
+        slo, shi = _bounds_at(cons.states, k + 1, mod.nx)
+        lo, hi = np.maximum(np.min(los, axis=0), slo), np.minimum(np.max(his, axis=0), shi)
+        if np.any(lo > hi + 1e-9):
+            return None
+    return out
 
 
 def _model(problem) -> _Model:
@@ -326,6 +363,14 @@ class PyomoSolver:
         for j, v in enumerate(theta):
             m.theta[j].value = float(v)
         fixed = []
+        if mod.pwa:
+            possible = _possible_modes(problem, mod, theta)
+            if possible is None:
+                return OnlineResult(Status.INFEASIBLE, message="no mode applies at some step (interval propagation)")
+            for k, ok in enumerate(possible):
+                for j in np.flatnonzero(~ok):
+                    m.delta[k, int(j)].fix(0)
+                    fixed.append(m.delta[k, int(j)])
         if u0 is not None:
             for i, v in enumerate(np.asarray(u0, float).reshape(-1)):
                 m.u[0, i].fix(float(v))
