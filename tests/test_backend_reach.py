@@ -162,9 +162,14 @@ def test_reach_relative_coordinates_against_the_online_milp():
     st = P.metadata["stats"]
     assert st["states"]["vectorised"] == ["c"]
     solver = default_registry().get("solver", "pyomo")
+    forward = default_registry().get("solver", "lattice")
     checked = feasible = 0
     for th in _lattice(problem)[::11]:
         res = solver.solve(problem, th)
+        fwd = forward.solve(problem, th)
+        assert fwd.status == res.status, th
+        if res.status.value == "optimal":
+            assert fwd.cost == pytest.approx(res.cost, abs=1e-7), th
         best = _best(P, th)
         checked += 1
         if res.status.value == "optimal":
@@ -186,6 +191,25 @@ def test_empc_verify_samples_the_lattice_and_passes():
     report = verify_partition(problem, P, solver, samples=150, seed=1)
     assert report.ok, report.mismatches[:3]
     assert report.feasible > 20 and report.infeasible > 5
+
+
+def test_lattice_solver_equals_enum_costs_and_is_the_default_for_integer_problems():
+    from empc_cli.commands.verify import _default_solver
+
+    problem = load_problem_text(INT1 % {"norm": 1, "N": 3}, file="int1.yaml")
+    registry = default_registry()
+    assert _default_solver(registry, problem) == "lattice"
+    assert _default_solver(registry, load_problem(PROBLEMS / "flappy.yaml")) == "pyomo"
+    b = solve_problem(problem, backend="enum")
+    forward = registry.get("solver", "lattice")
+    for th in _lattice(problem):
+        res, best = forward.solve(problem, th), _best(b, th)
+        assert (res.status.value == "optimal") == (best is not None), th
+        if best is not None:
+            assert res.cost == pytest.approx(best[0], abs=1e-7), th
+            fixed = forward.solve(problem, th, u0=res.u0)
+            assert fixed.cost == pytest.approx(res.cost, abs=1e-9)
+    assert forward.solve(load_problem(PROBLEMS / "flappy.yaml"), [200, 0, 200]).status.value == "error"
 
 
 def test_reach_refuses_what_it_cannot_solve():

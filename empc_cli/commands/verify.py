@@ -66,7 +66,7 @@ def verify(
         loaded = [load_problem(p) for p in problems]
         reports = []
         for problem in loaded:
-            name = solver or _default_solver(registry, problem.kind)
+            name = solver or _default_solver(registry, problem)
             plugin = registry.get("solver", name)
             registry.check_requirements("solver", name)
             if problem.kind not in plugin.capabilities.problems:
@@ -108,12 +108,21 @@ def verify(
             raise typer.Exit(1)
 
 
-def _default_solver(registry, kind: str) -> str:
-    """The online solver for a problem kind: cvxpy where it applies, else the first capable one."""
+def _default_solver(registry, problem) -> str:
+    """The online solver for a problem: ``lattice`` when every state is integer (exact and fast
+    there; ``--solver pyomo`` cross-checks with the MILP), else cvxpy where it applies, else
+    pyomo, else the first capable one."""
+    kind = problem.kind
     able = registry.find("solver", problem=kind)
     if not able:
         fail(f"no installed online solver handles {kind} problems (see `empc plugins`)")
-    return "cvxpy" if "cvxpy" in able else able[0]
+    kinds = tuple(getattr(problem, "state_kinds", ()) or ())
+    if "lattice" in able and problem.hybrid and kinds and all(k == "integer" for k in kinds):
+        return "lattice"
+    for name in ("cvxpy", "pyomo"):
+        if name in able:
+            return name
+    return able[0]
 
 
 def _fmt_theta(theta) -> str:
