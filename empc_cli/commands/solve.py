@@ -122,6 +122,7 @@ def solve(
                     f"{partition.n_theta} parameters, {partition.n_u} input(s), backend {partition.metadata['backend']}, "
                     f"{row['solve_s']:.3f} s → {path}"
                     + ("" if partition.continuous or partition.metadata.get("overlaps_removed")
+                       or partition.metadata.get("stats", {}).get("non_overlapping")
                        else " (overlapping regions: export with --tiebreak obj)")
                 )
         if json_out:

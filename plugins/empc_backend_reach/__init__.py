@@ -82,6 +82,7 @@ class ReachBackend:
             seconds=round(time.perf_counter() - t0, 6),
             unique_optimizer=False,
             continuous=False,
+            non_overlapping=True,  # the regions tile θ: first-region and obj tiebreaks agree
         )
         return BackendResult(regions=regions, stats=stats)
 
