@@ -2,7 +2,8 @@
 
 Usage (after ``.venv/bin/empc solve problems/drone.yaml problems/flappy.yaml``)::
 
-    .venv/bin/python benchmarks/eval.py [--out out] [--thetas 200] [--tiebreak obj] [--float] [NAME ...]
+    .venv/bin/python benchmarks/eval.py [--out out] [--thetas 200] [--tiebreak obj] [--float]
+        [--search S ...] [--no-c] [NAME ...]
 
 For every partition ``out/<NAME>.partition.npz`` (default: drone and flappy)
 and every search strategy the ``python`` exporter offers, the evaluator is
@@ -26,6 +27,10 @@ the same statistics; and ``c ... (in C)``, timed inside C by a small driver
 ``main()`` compiled with ``-O2`` that calls the function over the same array of θ
 in a loop (the best of 7 runs; ``median`` is then the mean over the θ, ``p99``
 and ``max/min`` are not measured). ``--float`` times the single-precision export.
+
+A second table gives, per problem, the tree export's wall time (build and
+code generation) and the tree's size from the module's docstring. ``--search``
+(repeatable) times only the given strategies, ``--no-c`` skips the C rows.
 
 Timing belongs here, not in the tests; the machine's load moves the figures.
 """
@@ -172,9 +177,13 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=20)
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--float", dest="single", action="store_true", help="time the C evaluator in single precision")
+    ap.add_argument("--search", action="append", choices=SEARCHES,
+                    help="time only this search strategy (repeatable; default: all)")
+    ap.add_argument("--no-c", dest="c", action="store_false", help="do not time the C evaluator")
     args = ap.parse_args(argv)
+    searches = tuple(args.search) if args.search else SEARCHES
 
-    rows = []
+    rows, builds = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.names:
             path = Path(args.out) / f"{name}.partition.npz"
@@ -188,17 +197,20 @@ def main(argv=None) -> int:
             outside = [t for t in cand if P.select(t, args.tiebreak) is None]
             thetas = [t.tolist() for t in inside[:args.thetas]]
             nans = [t.tolist() for t in outside[:max(1, args.thetas // 10)]]
-            for search in SEARCHES:
+            for search in searches:
                 d = Path(tmp) / f"{name}_{search}"
                 d.mkdir()
                 opts = ExportOptions(name=name, tiebreak=args.tiebreak, extra={"search": search})
+                t0 = time.perf_counter()
                 (d / f"{name}.py").write_bytes(exporter.export(P, opts)[f"{name}.py"])
+                if search == "tree":
+                    builds.append((name, P.n_regions, time.perf_counter() - t0, _tree_note(d / f"{name}.py")))
                 fn = _load(d / f"{name}.py", name)
                 t = per_theta(fn, thetas, args.batch, args.repeats)
                 tn = per_theta(fn, nans, args.batch, args.repeats) if outside else np.array([np.nan])
                 rows.append((name, P.n_regions, search, np.median(t), np.percentile(t, 99), t.max() / t.min(),
                              np.median(tn)))
-            for search in C_SEARCHES:
+            for search in (C_SEARCHES if args.c else ()):
                 rows += c_rows(P, name, args.tiebreak, thetas, nans, Path(tmp) / f"{name}_c_{search}", args.single,
                                args.batch, args.repeats, search)
     print(f"tiebreak {args.tiebreak}; θ as a list; {args.thetas} θ inside the domain, per-θ median of "
@@ -210,7 +222,23 @@ def main(argv=None) -> int:
         ratio_txt = f"{ratio:>9.2f}" if np.isfinite(ratio) else f"{'-':>9}"
         nan_txt = f"{nan * 1e6:>9.3f}" if np.isfinite(nan) else f"{'-':>9}"
         print(f"{name:<10}{M:>8}  {search:<20}{cells[0]}{cells[1]}{ratio_txt}{nan_txt}")
+    if builds:
+        print()
+        print(f"{'problem':<10}{'regions':>8}  {'tree export s':>13}  tree")
+        for name, M, seconds, note in builds:
+            print(f"{name:<10}{M:>8}  {seconds:>13.1f}  {note}")
     return 0
+
+
+def _tree_note(path: Path) -> str:
+    """The tree's line from the generated module's docstring (nodes, leaves, depth), or why there is none."""
+    lines = [line.strip() for line in path.read_text().split('"""')[1].splitlines()]
+    for k, line in enumerate(lines):
+        if " nodes" in line and " depth " in line:
+            return " ".join(lines[k:k + 2])
+        if "tree requested but not built" in line:
+            return " ".join(lines[k:k + 2])
+    return "-"
 
 
 if __name__ == "__main__":

@@ -13,40 +13,98 @@ half-spaces). Each cell keeps
   (thin slivers, lower-dimensional regions, neighbours across a face). They
   only matter within the containment tolerance of a boundary.
 
-Classification is by vertices, not LPs: every region's vertices come from
-``scipy.spatial.HalfspaceIntersection`` once, and a cut by a hyperplane
-clips a vertex set exactly (the kept vertices plus the crossing points of
-the segments whose end points share ``p − 1`` active constraints — a superset
-of the edges, whose crossings all lie in the polytope). So scoring a
-hyperplane is one matrix product of the stacked vertices.
+Classification is by vertices, not LPs: every region's vertices are computed
+once — by clipping the box of its axis-aligned rows with its few other rows
+(:func:`_box_vertices`: no qhull, no LP; the usual case of hybrid laws), else
+by ``scipy.spatial.HalfspaceIntersection`` (within a wide box: a region
+none of whose vertices touches it is bounded, an LP decides the others), and
+a cut by a hyperplane clips a vertex set exactly into both of its sides (the
+kept vertices plus the crossing points of the edges — pairs of vertices whose
+common active constraints no third vertex shares, the combinatorial
+adjacency test). So scoring a hyperplane is one matrix product of the
+stacked vertices.
 
 Leaves name **laws**, not regions: laws ``(F_i, g_i)`` equal within
-``LAW_RTOL`` (relative to the size of u over the box) are one law. A cell is
-a leaf when its core candidates share one law. Candidates that cannot win in
-the cell are dropped first (*dominance*): when region ``i`` contains the whole
-cell, a later region (``first-region``) or one whose affine cost is higher on
-the whole cell (``obj``, equal quadratic terms) never wins there; in a
-continuous (non-overlapping) partition a region containing the cell leaves no
-other core candidate. Cost-difference hyperplanes ``J_i = J_j`` are split
+``LAW_RTOL`` (relative to the size of u over the box) are one law. Candidates
+that cannot win in the cell are dropped first (*dominance*): when region ``i``
+contains the whole cell, a later region (``first-region``) or one whose affine
+cost is higher on the whole cell (``obj``, equal quadratic terms) never wins
+there; in a continuous (non-overlapping) partition a region containing the
+cell leaves no other core candidate — the flag is checked where it is used: a
+second candidate that shares a ball of radius ``reach`` with the containing
+region (a facet test, else an LP) makes the build start again treating the
+partition as overlapping. Cost-difference hyperplanes ``J_i = J_j`` are split
 candidates of overlapping partitions, so dominance can resolve the tiebreak.
 
-Outside the feasible set the result must be NaN exactly where the other
-searches return NaN. The root check rejects θ outside the regions' bounding
-box (grown by ``reach``; NaN and inf too). A leaf whose cell lies in one of
-its candidates (within tol/2) needs no test. Otherwise the leaf tests its
-candidates' remaining rows, largest piece first (they share one law, so any
-containing one gives it), and falls back to the exact vectorized search when
-none contains θ — that is where θ is outside the feasible set, or within
-``reach`` of a boundary. A leaf that still has several laws (depth or size
-limit, or no reducing split) evaluates its candidates like the sequential
-search, with the same fallback.
+**Cells whose candidates share one law.** One candidate containing the cell
+(within tol/2) makes a law leaf with nothing to test. Otherwise the leaf's
+*guard* is the candidates' *outer facets*: their rows that every candidate's
+vertices satisfy and that cut the cell, less those implied there (not facets
+of ``P = cell ∩ outer facets``); θ that passes them gets the law when the
+candidates provably **cover** ``P``: walking from inside a piece to a point of
+``P`` outside every piece, one leaves the last piece through one of its facets
+inside ``P``, so it is enough that each such facet (a region row active at ≥ p
+of the piece's vertices, not an outer facet nor a plane of the cell) lies,
+within tol/2, in the candidates beyond it — one containing it, or their union
+by a region difference in the facet (the same clipping, at most
+``PROOF_CLIPS`` clips). A single candidate covers ``P`` by construction. A
+covered cell is split further while that shortens the guard: by the sampled
+cost (a share ``GUARD_GAIN`` saved) or, for a guard costing more than
+``GUARD_LONG``, its worst case; the candidate planes are the coordinate
+mid-planes, the candidates' facets and the bisectors of adjacent outer facets
+(one of the two is implied on each side), and each part is guarded by the
+outer facets that are facets of ``P`` ∩ its side (no new proof). A leaf whose
+cover is not proven (a hole, a non-convex union, the work limit) tests its
+candidates' rows not implied by the cell; such a cell with samples is split
+further instead while a split helps. A cell that still has several laws
+(limits or no reducing split: at most ``LIST_LEAF_MAX`` candidates, else a
+``vec`` leaf; or no sample and at most ``LIST_SMALL`` candidates) is a list
+leaf: its candidates, tested like the sequential search.
 
-Split choice: the pool is the candidates' facets (unit normals, de-duplicated,
-only those cutting the cell), the coordinate mid-planes of the cell's
-bounding box and, for ``obj`` on overlapping partitions, cost-difference
-planes; at most ``POOL`` evenly spaced ones are scored by (the larger child's
+**NaN exactly where the other searches give NaN.** The root check rejects θ
+outside the regions' bounding box (grown by ``reach``; NaN and inf too). A
+cell without core candidates is a NaN leaf, or a ``vec`` leaf when its fringe
+is not empty. Where a leaf's own test fails (a guard row, or no candidate
+contains θ), its ``fallback`` lists the regions that can contain θ there —
+its candidates and its fringe (up to ``FALLBACK_MAX``; else the vectorized
+search after the candidates); they are tested with the tiebreak, all NaN when
+none contains θ.
+
+**Split choice.** The pool is the candidates' facets (unit normals,
+de-duplicated, only those cutting the cell; at most ``POOL`` evenly spaced),
+the coordinate mid-planes of the cell's bounding box and, for ``obj`` on
+overlapping partitions, cost-difference planes. A fixed sample of
+``SAMPLES`` points of the box (seeded; each with the law the tiebreak picks
+there, NaN points weighted ``NAN_WEIGHT``) estimates where θ lands: a plane's
+score is its evaluation cost (by its non-zero coefficients) for the cell's
+samples plus, per child, their weight times (the entropy of their laws +
+log2 of the child's number of laws), plus ``NODE_COST`` per node the children
+still need — so likely θ reach their leaves in few, cheap comparisons. Ties,
+and cells with fewer than ``MIN_SAMPLES`` samples, go to (the larger child's
 number of laws after dominance, the larger child's number of candidates, the
-sum, pool order). Everything is deterministic.
+sum, pool order); cells without samples split by (the larger child's number
+of candidates, the sum, the laws). A split must reduce the laws or the
+candidates of the larger child.
+
+**Large partitions** (hybrid laws: thousands of regions, most of them boxes
+in integer parameters cut by a few planes) are built without O(regions²)
+work. A partition not flagged continuous is checked for overlaps once
+(:meth:`_Builder._disjoint`: only pairs whose bounding boxes overlap, found on
+a grid, each separated by a facet of one of them, else by an LP); when no two
+regions overlap it is treated as a partition (a region containing a cell
+leaves no other candidate). A cell with at least ``AXIS_MIN`` candidates
+first tries the coordinate planes at the bounds of its pieces' bounding boxes
+(exact, from their vertices; all positions at once by sorting): one that cuts
+at most ``AXIS_CUT`` of them and leaves at most ``AXIS_BALANCE`` on each side
+is taken without scoring, and needs no clipping of the pieces it does not
+cut. With more than ``LARGE`` regions every cell tries such planes (cutting
+none) first, and the guard refinements (guard splits, implied guard rows)
+that only straight-line Python code uses are skipped.
+
+Everything is deterministic: no clock decides anything, the work budget
+(``MAX_CLIPS`` vertex-set clips, ``MAX_NODES`` nodes, both grown by a fixed
+amount per region beyond ``BUDGET_FREE`` regions) is a count, and large matrix
+products run in blocks small enough for single-threaded BLAS.
 """
 
 from __future__ import annotations
@@ -61,25 +119,62 @@ LAW_RTOL = 1e-9
 POOL = 64
 LIST_MAX = 8       # an overlapping cell this small whose split reduces no law becomes a list leaf
 LIST_LEAF_MAX = 16  # larger unresolved leaves hand θ to the vectorized search
+LIST_SMALL = 24    # a cell without sampled points and at most this many candidates becomes a list leaf
 SCORED = 8         # planes scored with dominance per node (overlapping partitions)
 MAX_DEPTH = 48
 MAX_NODES = 20000
-#: Work budget: vertex-set clips (each a matrix product over one region's vertices). A
-#: count, not a clock, so the same partition gives the same tree (or the same refusal)
-#: on any machine; the drone partition of 269 regions needs about 39,000.
+#: Work budget: vertex-set clips (each a matrix product over one polytope's vertices, both
+#: sides at once). A count, not a clock, so the same partition gives the same tree (or the
+#: same refusal) on any machine; the drone partition of 269 regions needs about 10,000.
 MAX_CLIPS = 150_000
+#: Beyond BUDGET_FREE regions both budgets grow by so much per region (large partitions).
+BUDGET_FREE = 2000
+#: Partitions with more regions skip the guard splits (their trees are too large for straight-line code,
+#: and only that uses a leaf's guard).
+LARGE = 2000
+CLIPS_PER_REGION = 20
+NODES_PER_REGION = 4
+#: Clips one cover proof (a law leaf's region difference) may use before the leaf is left unproven.
+PROOF_CLIPS = 300
+#: Sample points that estimate where θ lands (split scores only; never decide a law).
+SAMPLES = 1 << 14
+NAN_WEIGHT = 0.25
+MIN_SAMPLES = 8    # cells with fewer sampled points are split by the combinatorial criterion
+NODE_COST = 1e-5   # expected comparisons per θ that one more node is worth (tree size against speed)
+GUARD_GAIN = 0.95  # a covered cell is split further when that saves this share of its guard's sampled cost,
+GUARD_LONG = 3.0   # or when its guard costs more than this many dense comparisons and a split of the
+GUARD_STEP = 1.0   # GUARD_TRIES best planes shortens the longer part's guard by this much
+GUARD_TRIES = 8
+FALLBACK_MAX = 24  # a longer fringe is not listed (the vectorized search after the candidates)
+DISJOINT_PAIRS = 4_000_000  # bounding-box pairs the disjointness check of an overlapping-flagged partition may test
+DISJOINT_LPS = 2000        # and LPs it may solve
+AXIS_MIN = 64      # cells with this many candidates (any in large partitions: then cutting none) try
+                   # coordinate planes by bounding boxes first:
+AXIS_CUT = 0.02    # one cutting at most this share of them,
+AXIS_BALANCE = 0.75  # whose larger side keeps at most this share,
+AXIS_CUT_WEIGHT = 4  # the best by (cut · this + the larger side)
+BOX_GENERAL = 6    # regions with at most this many non-axis rows (and a box of axis rows): vertices by clipping
 
 
 class TreeUnavailable(Exception):
     """The tree cannot be built within limits (the exporter falls back to vectorized search)."""
 
 
+class _Overlapping(Exception):
+    """The partition is flagged continuous, but two regions overlap: build again as overlapping."""
+
+
 @dataclass
 class Leaf:
     kind: str                 # "nan" | "vec" | "law" | "list"
     region: int = -1          # law leaf: the representative region
-    checks: tuple = ()        # law leaf: ("cands", ((i, rows), ...)) or () when one region holds the cell
+    checks: tuple = ()        # law leaf: ("cands", ((i, rows), ...)), largest piece first, rows not implied by the
+                              # cell (() when covered); () when one region holds the cell
     cands: tuple = ()         # list leaf: ((i, rows), ...) in partition order
+    covered: bool = False     # law leaf: θ in the cell that satisfies ``guard`` lies in a candidate (no test needed)
+    guard: tuple = ()         # covered law leaf: ((a, b), ...) outer facets a'θ ≤ b (as emitted) θ must satisfy
+    fallback: tuple = ()      # (candidates, fringe): where the leaf's test fails, the regions that may contain θ;
+                              # fringe None: too many (the vectorized search after the candidates); (): not listed
 
 
 @dataclass
@@ -93,11 +188,32 @@ class Tree:
     reach: float
     outside_nan: bool = True  # False: θ outside [lo, hi] may lie in an unbounded region (vectorized search there)
     stats: dict = field(default_factory=dict)
+    continuous: bool = False  # the regions do not overlap (a fallback list may stop at its first containing region)
+    row_order: list = field(default_factory=list)  # per region, its rows by the size of their facet (a test of the
+                                                   # region fails soonest when it tries these first)
+
+
+# ---------------------------------------------------------------- products
+_MM_BLOCK = 1 << 17   # multiply-adds per BLAS call: below OpenBLAS's threading threshold
+
+
+def _mm(X, Y):
+    """X @ Y in blocks small enough for single-threaded BLAS (threads cost more than they save here,
+    above all on a loaded machine; the blocks do not change the result)."""
+    m, k = X.shape
+    n = Y.shape[1] if Y.ndim == 2 else 1
+    if m * n * max(k, 1) <= _MM_BLOCK or m == 0:
+        return X @ Y
+    if m >= n or Y.ndim == 1:
+        step = max(1, _MM_BLOCK // (n * max(k, 1)))
+        return np.concatenate([X[i:i + step] @ Y for i in range(0, m, step)])
+    step = max(1, _MM_BLOCK // (m * max(k, 1)))
+    return np.concatenate([X @ Y[:, j:j + step] for j in range(0, n, step)], axis=1)
 
 
 # --------------------------------------------------------------- polytopes
 def _incidence(V, H, h, eps):
-    return np.abs(V @ H.T - h) <= eps
+    return (np.abs(V @ H.T - h) <= eps).astype(np.float32)
 
 
 def _vertices(H, h, point, eps, scale):
@@ -138,52 +254,117 @@ def _vertices(H, h, point, eps, scale):
     return V, _incidence(V, H, h, 100 * eps)
 
 
+_CORNERS = {}
+
+
+def _corners(p):
+    """The corners of the unit box in R^p as 0/1 rows (the first coordinate slowest) and their incidence
+    with the box's faces (columns 2j: x_j = lo_j, 2j + 1: x_j = hi_j); shared, read-only."""
+    if p not in _CORNERS:
+        bits = np.array(list(np.ndindex(*([2] * p))), float).reshape(-1, p)
+        inc = np.zeros((len(bits), 2 * p), np.float32)
+        inc[:, 0::2] = bits == 0
+        inc[:, 1::2] = bits == 1
+        bits.flags.writeable = inc.flags.writeable = False
+        _CORNERS[p] = (bits, inc)
+    return _CORNERS[p]
+
+
+def _box_vertices(H, h, point, eps, scale, wlo, whi, max_general=BOX_GENERAL):
+    """Vertices and incidence of {Hθ ≤ h} (unit rows) by clipping, when its axis-aligned rows bound a box
+    and at most ``max_general`` rows are not axis-aligned: the box's corners clipped by those rows
+    (no qhull, no LP; a bound missing from the axis rows is taken from the wide box ``[wlo, whi]``,
+    and a result touching it is left to the general path). ``False``: not applicable (use
+    :func:`_vertices`); None: empty or lower-dimensional."""
+    m, p = H.shape
+    if p > 8 or point is None or not np.all(np.isfinite(point)):
+        return False
+    nz = np.abs(H) > 1e-15
+    axis = nz.sum(1) == 1
+    if m - int(axis.sum()) > max_general:
+        return False
+    if np.max(H @ point - h) >= -1e-7 * scale:
+        return False                                 # not clearly interior: the general path decides
+    lo, hi = np.full(p, -np.inf), np.full(p, np.inf)
+    ar = np.flatnonzero(axis)
+    jj = np.argmax(nz[ar], axis=1)
+    c = H[ar, jj]
+    bound = h[ar] / c
+    up = c > 0
+    np.minimum.at(hi, jj[up], bound[up])
+    np.maximum.at(lo, jj[~up], bound[~up])
+    wide = np.r_[~np.isfinite(lo), ~np.isfinite(hi)]          # the wide box stands in for a missing bound
+    lo, hi = np.where(np.isfinite(lo), lo, wlo), np.where(np.isfinite(hi), hi, whi)
+    if np.any(hi - lo < 1e-7 * scale):
+        return None
+    bits, inc = _corners(p)
+    V = np.where(bits > 0, hi, lo)
+    for r in np.flatnonzero(~axis):
+        left, _right = _clip2(V, inc, V @ H[r] - h[r], eps, p)
+        if left is None:
+            return None
+        V, inc = left
+    cols = np.r_[2 * np.arange(p), 2 * np.arange(p) + 1][wide]
+    if len(cols) and inc[:, cols].any():
+        return False                                 # touches the wide box: maybe unbounded
+    V = _dedupe(V, scale)
+    if len(V) < p + 1:
+        return None
+    return V, _incidence(V, H, h, 100 * eps)
+
+
 def _dedupe(V, scale):
+    """V without repeated points (equal on a grid of 1e-10·scale), first occurrences in order."""
     key = np.round(V / (1e-10 * scale)).astype(np.int64)
-    _u, idx = np.unique(key, axis=0, return_index=True)
-    return V[np.sort(idx)]
+    o = np.lexsort(key.T[::-1])
+    ks = key[o]
+    dup = np.all(ks[1:] == ks[:-1], axis=1)
+    if not dup.any():
+        return V
+    return V[np.sort(o[np.r_[True, ~dup]])]
 
 
-def _clip(V, inc, s, eps, p):
-    """The part {s ≤ 0} of the polytope with vertices V (incidence inc, values s of the new row).
+def _clip2(V, inc, s, eps, p):
+    """Both parts ({s ≤ 0}, {s ≥ 0}) of the polytope with vertices V (incidence inc, values s of the new row).
 
-    The new vertices are the crossings of the edges: pairs (inside, outside)
-    sharing ≥ p − 1 active constraints such that no third vertex has all of
-    them active (the combinatorial adjacency test, exact for degenerate
-    polytopes too).
+    ``inc`` is a float32 0/1 matrix (vertices × constraints). Each part is ``(V, inc)`` or
+    None when no vertex lies strictly on its side. The new vertices are the crossings of
+    the edges: pairs (inside, outside) sharing ≥ p − 1 active constraints such that no
+    third vertex has all of them active (the combinatorial adjacency test, exact for
+    degenerate polytopes too). A supporting plane (no vertex strictly beyond it) leaves the
+    polytope as it is.
     """
-    on = np.abs(s) <= eps
     inn = s < -eps
     out = s > eps
-    keep = inn | on
     if not out.any():
-        if not on.any():
-            return V, inc      # the row is active nowhere: it cannot matter for adjacency
-        return V, np.concatenate([inc, on[:, None]], axis=1)
-    if not keep.any():
-        return None
+        return ((V, inc) if inn.any() else None), None
+    if not inn.any():
+        return None, (V, inc)
+    on = ~(inn | out)
     ia, ob = np.flatnonzero(inn), np.flatnonzero(out)
-    new_V, new_I = [V[keep]], [np.concatenate([inc[keep], on[keep, None]], axis=1)]
-    if len(ia):
-        inc32 = inc.astype(np.int32)
-        common = inc32[ia] @ inc32[ob].T
-        a, b = np.nonzero(common >= p - 1)
-        if len(a):
-            C = inc[ia[a]] & inc[ob[b]]
-            sup = C.astype(np.int32) @ inc32.T
-            full = sup == C.sum(1)[:, None]
-            r = np.arange(len(a))
-            full[r, ia[a]] = False
-            full[r, ob[b]] = False
-            edge = ~full.any(1)
-            a, b, C = a[edge], b[edge], C[edge]
-        if len(a):
-            si, so = s[ia[a]], s[ob[b]]
-            w = (si / (si - so))[:, None]
-            Vi, Vo = V[ia[a]], V[ob[b]]
-            new_V.append(Vi + w * (Vo - Vi))
-            new_I.append(np.concatenate([C, np.ones((len(a), 1), bool)], axis=1))
-    return np.vstack(new_V), np.vstack(new_I)
+    a, b = np.nonzero(inc[ia] @ inc[ob].T >= p - 1.5)
+    a, b = ia[a], ob[b]
+    C = inc[a] * inc[b]
+    if len(a):
+        # vertices having every common constraint of the pair: only the pair itself for an edge
+        edge = ((C @ inc.T) >= C.sum(1)[:, None] - 0.5).sum(1) == 2
+        a, b, C = a[edge], b[edge], C[edge]
+    si, so = s[a], s[b]
+    W = V[a] + (si / (si - so))[:, None] * (V[b] - V[a])
+    w, n_new = inc.shape[1], len(a)
+    parts = []
+    for keep in (inn | on, out | on):
+        k = int(keep.sum())
+        PV = np.empty((k + n_new, p))
+        PV[:k] = V[keep]
+        PV[k:] = W
+        PI = np.empty((k + n_new, w + 1), np.float32)
+        PI[:k, :w] = inc[keep]
+        PI[:k, w] = on[keep]
+        PI[k:, :w] = C
+        PI[k:, w] = 1.0
+        parts.append((PV, PI))
+    return parts[0], parts[1]
 
 
 def _bounded(H):
@@ -196,6 +377,63 @@ def _bounded(H):
     res = linprog(np.zeros(p), A_ub=np.vstack([H, H.sum(0)[None, :]]), b_ub=np.r_[np.zeros(len(H)), -1.0],
                   bounds=[(None, None)] * p, method="highs")
     return res.status == 2
+
+
+def _group_pairs(key, limit):
+    """All pairs (x < y in position) of items with equal ``key``, or None beyond ``limit`` pairs."""
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    bounds = np.r_[0, np.flatnonzero(ks[1:] != ks[:-1]) + 1, len(ks)]
+    size = np.diff(bounds)
+    pos = np.arange(len(ks)) - np.repeat(bounds[:-1], size)
+    cnt = np.repeat(size, size) - pos - 1
+    total = int(cnt.sum())
+    if total > limit:
+        return None
+    a = np.repeat(np.arange(len(ks)), cnt)
+    starts = np.r_[0, np.cumsum(cnt)[:-1]]
+    b = np.arange(total) - np.repeat(starts, cnt) + a + 1
+    return order[a], order[b]
+
+
+def _box_pairs(lo, hi, r2, limit):
+    """Index pairs (i < j) of boxes [lo, hi] that overlap by more than ``r2`` in every coordinate, or None when
+    finding them needs more than ``limit`` candidate pairs. Candidates: boxes sharing a cell of a grid over
+    two coordinates (the two whose box extents are smallest against their spread; cells of the median
+    extent), each box entered in every cell it meets."""
+    n, p = lo.shape
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    ext = hi - lo
+    spread = np.maximum(hi.max(0) - lo.min(0), 1e-300)
+    axes = np.argsort(np.median(ext, axis=0) / spread, kind="stable")[:min(2, p)]
+    span, first = [], []
+    for j in axes:
+        g = max(float(np.median(ext[:, j])), float(spread[j]) / (4 * n))
+        c0 = np.floor((lo[:, j] - lo[:, j].min()) / g).astype(np.int64)
+        c1 = np.floor((hi[:, j] - lo[:, j].min()) / g).astype(np.int64)
+        first.append(c0)
+        span.append(c1 - c0 + 1)
+    reps = np.prod(span, axis=0)
+    if int(reps.sum()) > limit:
+        return None
+    box = np.repeat(np.arange(n), reps)
+    k = np.arange(int(reps.sum())) - np.repeat(np.r_[0, np.cumsum(reps)[:-1]], reps)
+    key = np.zeros(len(box), np.int64)
+    for d in range(len(axes)):
+        sd = span[d][box]
+        cd = first[d][box] + k % sd
+        k = k // sd
+        key = key * (int(first[d].max() + span[d].max()) + 1) + cd
+    found = _group_pairs(key, limit)
+    if found is None:
+        return None
+    a, b = box[found[0]], box[found[1]]
+    a, b = np.minimum(a, b), np.maximum(a, b)
+    pair = np.unique(a * n + b)
+    a, b = pair // n, pair % n
+    ov = np.all((np.minimum(hi[a], hi[b]) - np.maximum(lo[a], lo[b])) > r2, axis=1)
+    return a[ov], b[ov]
 
 
 def _law_classes(F, g, lb, ub):
@@ -221,23 +459,20 @@ def _law_classes(F, g, lb, ub):
     return ids
 
 
-def _canon(a, b):
-    n = np.linalg.norm(a)
-    a, b = a / n, b / n
-    j = int(np.flatnonzero(np.abs(a) > 1e-14)[0])
-    if a[j] < 0:
-        a, b = -a, -b
-    return a, b
+def _xlogx(c):
+    c = np.asarray(c, float)
+    return np.where(c > 0, c * np.log2(np.maximum(c, 1e-300)), 0.0)
 
 
 # ----------------------------------------------------------------- builder
 class _Builder:
     def __init__(self, partition, tiebreak, tol, max_nodes, max_clips):
         self.t0 = time.perf_counter()
-        self.max_clips = max_clips
-        self.clips = 0
-        self.max_nodes = max_nodes
         P = partition
+        # the budgets grow with the partition (a count of regions: still the same on any machine)
+        self.max_clips = max_clips + CLIPS_PER_REGION * max(0, P.n_regions - BUDGET_FREE)
+        self.clips = 0
+        self.max_nodes = max_nodes + NODES_PER_REGION * max(0, P.n_regions - BUDGET_FREE)
         self.p = p = P.n_theta
         self.M = M = P.n_regions
         self.tol = tol = float(tol)
@@ -264,6 +499,7 @@ class _Builder:
         self.law = _law_classes(self.F, self.g, lb, ub)
         gkeys = {}
         self.gid = np.array([gkeys.setdefault(self.gamma[i].tobytes(), len(gkeys)) for i in range(M)])
+        self.n_gamma = len(gkeys)
         # Heavily overlapping regions whose costs differ by non-affine terms cannot be told apart by
         # hyperplanes: the tree is then one leaf that hands θ to the vectorized search.
         self.trivial = None
@@ -288,30 +524,48 @@ class _Builder:
                 raise TreeUnavailable("a region has a zero row or an infinite bound")
             self.Hn.append(H / n[:, None])
             self.hn.append(h / n)
-        # Unbounded (or row-less) regions are cut to a box that holds the parameter box and every bounded
+        # Vertices within a wide box: a region none of whose vertices touches the box is bounded
+        # (the box rows are redundant there); the others are decided by an LP. Unbounded (or
+        # row-less) regions are cut to a box that holds the parameter box and every bounded
         # region; outside it the function uses the vectorized search (so nothing is lost there).
-        self.unbounded = np.array([len(self.h[i]) == 0 or not _bounded(self.Hn[i]) for i in range(M)])
-        self.V, self.inc, self.degenerate = [], [], np.zeros(M, bool)
+        span = np.maximum(ub - lb, scale)
+        wlo, whi = lb - span, ub + span
+        self.unbounded = np.zeros(M, bool)
+        self.V, self.inc, self.degenerate = [None] * M, [None] * M, np.zeros(M, bool)
         pending = []
         for i, r in enumerate(R):
-            if self.unbounded[i]:
-                self.V.append(None)
-                self.inc.append(None)
+            m = len(self.h[i])
+            if m == 0:
+                self.unbounded[i] = True
                 pending.append(i)
                 continue
-            res = _vertices(self.Hn[i], self.hn[i], None if r.point is None else np.asarray(r.point, float),
-                            self.eps_v, scale)
+            point = None if r.point is None else np.asarray(r.point, float)
+            res = _box_vertices(self.Hn[i], self.hn[i], point, self.eps_v, scale, wlo, whi)
+            if res is not False:
+                if res is None:
+                    self.degenerate[i] = True
+                else:
+                    self.V[i], self.inc[i] = res
+                continue
+            Hb = np.vstack([self.Hn[i], np.eye(p), -np.eye(p)])
+            hb = np.r_[self.hn[i], whi, -wlo]
+            res = _vertices(Hb, hb, point, self.eps_v, scale)
+            if res is not None and res[1][:, m:].any():
+                if not _bounded(self.Hn[i]):
+                    self.unbounded[i] = True
+                    pending.append(i)
+                    continue
+                res = _vertices(self.Hn[i], self.hn[i], point, self.eps_v, scale)
+            elif res is not None:
+                res = (res[0], res[1][:, :m])
             if res is None:
                 self.degenerate[i] = True
-                self.V.append(None)
-                self.inc.append(None)
             else:
-                self.V.append(res[0])
-                self.inc.append(res[1])
+                self.V[i], self.inc[i] = res
         good = [i for i in range(M) if not self.degenerate[i] and not self.unbounded[i]]
         self.degen_box = {}
         for i in np.flatnonzero(self.degenerate):
-            box = self._lp_box(int(i))
+            box = self._grown_box(int(i), None if R[i].point is None else np.asarray(R[i].point, float))
             if box is not None:
                 self.degen_box[int(i)] = box
         if good:
@@ -327,62 +581,209 @@ class _Builder:
             raise TreeUnavailable("every region is lower-dimensional or empty")
         self.lo, self.hi = blo - self.reach, bhi + self.reach
         for i in pending:
-            Hb = np.vstack([self.Hn[i].reshape(-1, p), np.eye(p), -np.eye(p)])
-            hb = np.r_[self.hn[i], self.hi, -self.lo]
+            Hb, hb = self._rows_for_vertices(i)
             res = _vertices(Hb, hb, None, self.eps_v, scale)
             if res is None:
                 self.degenerate[i] = True
                 self.degen_box[i] = (self.lo.copy(), self.hi.copy())   # conservative: fringe everywhere
             else:
                 self.V[i], self.inc[i] = res
-        if self.continuous and self._overlapping():
-            self.continuous = False     # the flag claims a partition; the regions overlap: treat as such
-        # facet pool: canonical planes of every row
-        keys, self.A, self.b = {}, [], []
-        self.row_plane = []
+        # piece bounding boxes (exact: from the vertices) for axis-aligned reasoning
+        self.blo, self.bhi = np.full((M, p), np.inf), np.full((M, p), -np.inf)
         for i in range(M):
-            ent = []
-            for a, c in zip(self.Hn[i], self.hn[i]):
-                ca, cb = _canon(a, c)
-                key = tuple(np.round(np.r_[ca, cb / scale] / 1e-10).astype(np.int64).tolist())
-                k = keys.get(key)
-                if k is None:
-                    k = keys[key] = len(self.A)
-                    self.A.append(ca)
-                    self.b.append(cb)
-                ent.append((k, 1 if np.dot(ca, a) > 0 else -1))
-            self.row_plane.append(ent)
-        self.A, self.b = np.array(self.A).reshape(-1, p), np.array(self.b)
-        self.facets = [np.array(sorted({k for k, _o in ent}), np.int64) for ent in self.row_plane]
-        self.n_lp = 0
+            if self.V[i] is not None:
+                self.blo[i], self.bhi[i] = self.V[i].min(0), self.V[i].max(0)
+        # stacked vertices (fringe tests, disjointness)
+        self.fv_len = np.array([0 if self.V[i] is None else len(self.V[i]) for i in range(M)])
+        self.fv_off = np.r_[0, np.cumsum(self.fv_len)]
+        self.fv = np.vstack([self.V[i] for i in range(M) if self.V[i] is not None] or [np.zeros((0, p))])
+        self.disjoint = False
+        if not self.continuous and self._disjoint():
+            # not flagged continuous, but no two regions overlap: a region containing a cell leaves
+            # no other candidate there (as in a continuous partition)
+            self.continuous = self.disjoint = True
+        # facet pool: canonical planes of every row (unit normal, first non-zero coefficient positive),
+        # numbered in order of first appearance
+        n_rows = [len(h) for h in self.hn]
+        Ha = np.vstack(self.Hn) if sum(n_rows) else np.zeros((0, p))
+        ha = np.concatenate(self.hn) if sum(n_rows) else np.zeros(0)
+        nrm = np.sqrt(np.sum(Ha * Ha, axis=1))
+        Ca, cb = Ha / nrm[:, None], ha / nrm
+        first = np.argmax(np.abs(Ca) > 1e-14, axis=1)
+        sgn = np.where(Ca[np.arange(len(Ca)), first] < 0, -1, 1)
+        Ca, cb = Ca * sgn[:, None], cb * sgn
+        key = np.round(np.c_[Ca, cb / scale] / 1e-10).astype(np.int64)
+        if len(key):
+            _u, first_row, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+            inv = inv.reshape(-1)
+            rank = np.empty(len(first_row), np.int64)
+            rank[np.argsort(first_row, kind="stable")] = np.arange(len(first_row))
+            rid = rank[inv]
+            keep = np.sort(first_row)
+            self.A, self.b = Ca[keep], cb[keep]
+        else:
+            rid = np.zeros(0, np.int64)
+            self.A, self.b = np.zeros((0, p)), np.zeros(0)
+        offs = np.r_[0, np.cumsum(n_rows)]
+        rid_l, sgn_l = rid.tolist(), sgn.tolist()
+        self.row_plane = [list(zip(rid_l[offs[i]:offs[i + 1]], sgn_l[offs[i]:offs[i + 1]])) for i in range(M)]
+        nz = np.abs(self.A) > 1e-15 * np.abs(self.A).max(1, keepdims=True)
+        self.A_cost = self._plane_cost(nz.sum(1))
+        self.row_key = [rid[offs[i]:offs[i + 1]] for i in range(M)]
+        self.facets = [np.unique(k) for k in self.row_key]
+        # every region's rows stacked (raw and unit), for vectorized tests over candidate lists
+        self.n_rows = np.array([len(h) for h in self.h])
+        self.roff = np.r_[0, np.cumsum(self.n_rows)]
+        self.H_all = np.vstack(self.H) if self.roff[-1] else np.zeros((0, p))
+        self.h_all = np.concatenate(self.h) if self.roff[-1] else np.zeros(0)
+        self.Hn_all = np.vstack(self.Hn) if self.roff[-1] else np.zeros((0, p))
+        self.hn_all = np.concatenate(self.hn) if self.roff[-1] else np.zeros(0)
+        # fringe tests, vectorized: stacked vertices (regions with vertices) and boxes (the others)
+        self.pair_thick = {}
+        self._samples(P)
 
-    def _overlapping(self):
-        """True when two regions share a ball of radius ``reach`` (a facet of one separates most pairs; an LP the rest)."""
+    @staticmethod
+    def _plane_cost(nnz):
+        """Relative cost of evaluating a plane with nnz non-zero coefficients (a dense one of 5 is 1)."""
+        return 0.2 + 0.2 * (np.asarray(nnz, float) - 1)
+
+    def _samples(self, P):
+        """Sample points of the root box with the class of the law the tiebreak picks (NaN: the last class)."""
+        p, M = self.p, self.M
+        X = np.random.default_rng(20240607).uniform(self.lo, self.hi, size=(SAMPLES, p))
+        # the tiebreak's pick, region by region over the samples in its bounding box (partition order: ties
+        # go to the lower index)
+        pick = np.full(SAMPLES, -1, np.int64)
+        best = np.full(SAMPLES, np.inf)
+        tieb = self.obj and not self.continuous
+        boxes = []
+        for i in range(M):
+            if self.V[i] is not None:
+                boxes.append((i, self.blo[i] - self.reach, self.bhi[i] + self.reach))
+            elif i in self.degen_box:
+                boxes.append((i, *self.degen_box[i]))
+        # the samples sorted along the axis that leaves the fewest in the regions' slabs
+        if boxes:
+            blo = np.array([bx[1] for bx in boxes])
+            bhi = np.array([bx[2] for bx in boxes])
+            work = []
+            for j in range(p):
+                xs = np.sort(X[:, j])
+                work.append(int(np.sum(np.searchsorted(xs, bhi[:, j]) - np.searchsorted(xs, blo[:, j]))))
+            ax = int(np.argmin(work))
+        else:
+            ax = 0
+        by0 = np.argsort(X[:, ax], kind="stable")
+        x0 = X[by0, ax]
+        for i, lo, hi in boxes:
+            a, b = np.searchsorted(x0, [lo[ax], hi[ax]])
+            m = by0[a:b]
+            m = m[np.all((X[m] >= lo) & (X[m] <= hi), axis=1)]
+            if not tieb:
+                m = m[pick[m] < 0]
+            if not len(m) or not len(self.h[i]):
+                continue
+            m = m[np.all(X[m] @ self.H[i].T - self.h[i] <= self.tol, axis=1)]
+            if tieb:
+                Xm = X[m]
+                J = Xm @ self.alpha[i] + self.beta[i] + np.einsum("ni,ij,nj->n", Xm, self.gamma[i], Xm)
+                better = J < best[m]
+                m, J = m[better], J[better]
+                best[m] = J
+            pick[m] = i
+        _u, cls = np.unique(np.where(pick >= 0, self.law[np.maximum(pick, 0)], -1), return_inverse=True)
+        # class ids: laws in order, NaN (−1) is class 0 when present: put it last
+        nan_present = bool(np.any(pick < 0))
+        n_cls = len(_u)
+        if nan_present:
+            cls = np.where(cls == 0, n_cls - 1, cls - 1)
+        order = np.argsort(cls, kind="stable")      # by class: a cell's samples (any subset, in order) stay grouped
+        self.X = X[order]
+        self.cls = cls.astype(np.int64)[order]
+        self.n_cls = n_cls
+        self.cls_w = np.ones(n_cls)
+        self.nan_cls = n_cls - 1 if nan_present else -1
+        if nan_present:
+            self.cls_w[-1] = NAN_WEIGHT
+        self.pt_w = self.cls_w[self.cls]
+        self.W_total = float(self.pt_w.sum())
+
+    def _disjoint(self):
+        """No two regions share a ball of radius ``reach``: pairs whose bounding boxes overlap (found on a grid,
+        :func:`_box_pairs`) are separated by a facet of one of them, else by an LP; False when that is too
+        much work (``DISJOINT_PAIRS`` candidate pairs, ``DISJOINT_LPS`` LPs)."""
         from scipy.optimize import linprog
 
-        idx = [i for i in range(self.M) if self.V[i] is not None]
+        p, r2 = self.p, 2.0 * self.reach
+        idx = np.array([i for i in range(self.M) if self.V[i] is not None], np.int64)
         if len(idx) < 2:
+            return True
+        lo, hi = self.blo[idx], self.bhi[idx]
+        found = _box_pairs(lo, hi, r2, DISJOINT_PAIRS)
+        if found is None:
             return False
-        allV = np.vstack([self.V[i] for i in idx])
-        offs = np.cumsum([0] + [len(self.V[i]) for i in idx])[:-1]
-        sep = np.zeros((len(idx), len(idx)), bool)
-        for a, i in enumerate(idx):
-            Hb, hb = self._rows_for_vertices(i)
-            smin = np.minimum.reduceat(allV @ Hb.T - hb, offs, axis=0)      # (regions, rows of i)
-            sep[a] = np.any(smin >= -self.eps_core, axis=1)
-        sep |= sep.T
-        np.fill_diagonal(sep, True)
-        p = self.p
-        for a, b in zip(*np.nonzero(np.triu(~sep, 1))):
-            i, j = idx[a], idx[b]
+        a, b = found
+        ov = np.all((np.minimum(hi[a], hi[b]) - np.maximum(lo[a], lo[b])) > r2, axis=1)
+        a, b = idx[a[ov]], idx[b[ov]]
+        if not len(a):
+            return True
+        # a facet of one separates the other's vertices (within eps_core: touching is separate)
+        sep = np.zeros(len(a), bool)
+        for x, y in ((a, b), (b, a)):
+            o = np.argsort(x, kind="stable")
+            xs, ys = x[o], y[o]
+            bounds = np.r_[0, np.flatnonzero(np.diff(xs)) + 1, len(xs)]
+            for s0, s1 in zip(bounds[:-1], bounds[1:]):
+                i = int(xs[s0])
+                part = ys[s0:s1]
+                todo = ~sep[o[s0:s1]]
+                if not todo.any():
+                    continue
+                part = part[todo]
+                Hx, hx = self._rows_for_vertices(i)
+                lens = self.fv_len[part]
+                rows, offs = self._ranges(self.fv_off[part], lens)
+                S = self.fv[rows] @ Hx.T - hx
+                smin = np.minimum.reduceat(S, offs, axis=0)
+                hit = np.any(smin >= -self.eps_core, axis=1)
+                sep[o[s0:s1][todo]] |= hit
+        rest = np.flatnonzero(~sep)
+        if len(rest) > DISJOINT_LPS:
+            return False
+        for k in rest:
+            i, j = int(a[k]), int(b[k])
+            Hi, hi_ = self._rows_for_vertices(i)
+            Hj, hj = self._rows_for_vertices(j)
+            G, g = np.vstack([Hi, Hj]), np.r_[hi_, hj]
+            res = linprog(np.r_[np.zeros(p), -1.0], A_ub=np.c_[G, np.ones(len(g))], b_ub=g,
+                          bounds=[(None, None)] * p + [(0, self.scale)], method="highs")
+            if res.status == 0 and res.x[-1] > self.reach:
+                return False
+        return True
+
+    def _thick(self, i, j):
+        """Regions i and j share a ball of radius ``reach`` (a facet of one separates most pairs; an LP the rest)."""
+        key = (min(i, j), max(i, j))
+        if key in self.pair_thick:
+            return self.pair_thick[key]
+        from scipy.optimize import linprog
+
+        out = True
+        if self.V[i] is not None and self.V[j] is not None:
+            for x, y in ((i, j), (j, i)):
+                Hx, hx = self._rows_for_vertices(x)
+                if np.any((self.V[y] @ Hx.T - hx).min(0) >= -self.eps_core):
+                    out = False
+        if out:
+            p = self.p
             Hi, hi = self._rows_for_vertices(i)
             Hj, hj = self._rows_for_vertices(j)
             G, g = np.vstack([Hi, Hj]), np.r_[hi, hj]
             res = linprog(np.r_[np.zeros(p), -1.0], A_ub=np.c_[G, np.ones(len(g))], b_ub=g,
                           bounds=[(None, None)] * p + [(0, self.scale)], method="highs")
-            if res.status == 0 and res.x[-1] > self.reach:     # numerical slivers (radius ~ tol) do not count
-                return True
-        return False
+            out = bool(res.status == 0 and res.x[-1] > self.reach)   # numerical slivers (radius ~ tol) do not count
+        self.pair_thick[key] = out
+        return out
 
     def _rows_for_vertices(self, i):
         if not self.unbounded[i]:
@@ -390,6 +791,21 @@ class _Builder:
         p = self.p
         return (np.vstack([self.Hn[i].reshape(-1, p), np.eye(p), -np.eye(p)]),
                 np.r_[self.hn[i], self.hi, -self.lo])
+
+    def _grown_box(self, i, point):
+        """A box around the lower-dimensional (or thin) region i: the vertices of the region grown by ``reach``,
+        else LPs (None: empty)."""
+        from scipy.spatial import HalfspaceIntersection
+
+        Hn, hn = self.Hn[i], self.hn[i]
+        if point is not None and np.all(np.isfinite(point)) and np.max(Hn @ point - hn) <= self.tol:
+            try:
+                V = np.asarray(HalfspaceIntersection(np.c_[Hn, -(hn + self.reach)], point).intersections, float)
+                if len(V) > self.p and np.all(np.isfinite(V)) and np.ptp(V, 0).max() < 1e3 * self.scale:
+                    return V.min(0), V.max(0)
+            except Exception:
+                pass
+        return self._lp_box(i)
 
     def _lp_box(self, i):
         from scipy.optimize import linprog
@@ -409,10 +825,32 @@ class _Builder:
         return lo, hi
 
     # ------------------------------------------------------------- helpers
+    @staticmethod
+    def _ranges(starts, lens):
+        """Concatenated aranges [starts[k], starts[k] + lens[k]) and the offset of each in the result."""
+        lens = np.asarray(lens, np.int64)
+        offs = np.r_[0, np.cumsum(lens)[:-1]] if len(lens) else np.zeros(0, np.int64)
+        idx = np.arange(int(lens.sum()), dtype=np.int64) + np.repeat(np.asarray(starts, np.int64) - offs, lens)
+        return idx, offs
+
+    def _rows_max(self, pts, cands, raw=True, lowest=False):
+        """Per candidate and row of it, max (``lowest``: min) over ``pts`` of (row value − bound):
+        (values, offsets, lens)."""
+        cands = np.asarray(cands, np.int64)
+        lens = self.n_rows[cands]
+        idx, offs = self._ranges(self.roff[cands], lens)
+        if not len(idx):
+            return np.zeros(0), offs, lens
+        if raw:
+            S = _mm(pts, self.H_all[idx].T) - self.h_all[idx]
+        else:
+            S = _mm(pts, self.Hn_all[idx].T) - self.hn_all[idx]
+        return (S.min(0) if lowest else S.max(0)), offs, lens
+
     def _cut(self, V, inc, s):
-        """:func:`_clip` counted against the work budget."""
+        """:func:`_clip2` counted against the work budget."""
         self.clips += 1
-        return _clip(V, inc, s, self.eps_v, self.p)
+        return _clip2(V, inc, s, self.eps_v, self.p)
 
     def _check_work(self):
         if self.clips > self.max_clips:
@@ -426,9 +864,11 @@ class _Builder:
 
     def _covers(self, cellV, cands):
         """Boolean per candidate: the cell lies in the region (within ``cover``)."""
-        out = np.zeros(len(cands), bool)
-        for n, i in enumerate(cands):
-            out[n] = len(self.h[i]) == 0 or np.max(cellV @ self.H[i].T - self.h[i]) <= self.cover
+        v, offs, lens = self._rows_max(cellV, cands)
+        out = np.ones(len(cands), bool)
+        has = lens > 0
+        if has.any():
+            out[has] = np.maximum.reduceat(v, offs[has]) <= self.cover
         return out
 
     def _dominate(self, cands, cellV):
@@ -441,6 +881,9 @@ class _Builder:
         if self.continuous or not self.obj:
             first = int(np.flatnonzero(cov)[0])
             if self.continuous:
+                for j in cands:
+                    if j != cands[first] and self._thick(cands[first], j):
+                        raise _Overlapping
                 return [cands[first]], np.ones(1, bool)
             return cands[:first + 1], cov[:first + 1]
         # obj on an overlapping partition: i covering drops j whose cost is higher on the whole cell
@@ -459,12 +902,18 @@ class _Builder:
         keep = np.flatnonzero(alive)
         return [cands[j] for j in keep], cov[keep]
 
-    def _residual(self, i, cellV):
-        """Rows of region i not implied by the cell."""
-        if len(self.h[i]) == 0:
-            return ()
-        v = np.max(cellV @ self.H[i].T - self.h[i], axis=0)
-        return tuple(int(r) for r in np.flatnonzero(v > self.cover))
+    def _residuals(self, cands, cellV):
+        """Per candidate, its rows not implied by the cell."""
+        v, offs, lens = self._rows_max(cellV, cands)
+        out = []
+        for o, n in zip(offs.tolist(), lens.tolist()):
+            out.append(tuple(np.flatnonzero(v[o:o + n] > self.cover).tolist()))
+        return out
+
+    def _stack(self, core, clipped):
+        Vall = np.vstack([clipped[i][0] for i in core])
+        offs = np.cumsum([0] + [len(clipped[i][0]) for i in core])[:-1]
+        return Vall, offs
 
     # --------------------------------------------------------------- build
     def build(self):
@@ -478,145 +927,459 @@ class _Builder:
                                "trivial": self.trivial})
         # root cell: the box, vertices = corners
         corners = np.array(np.meshgrid(*[[self.lo[j], self.hi[j]] for j in range(p)], indexing="ij")).reshape(p, -1).T
-        cinc = np.zeros((len(corners), 2 * p), bool)
+        cinc = np.zeros((len(corners), 2 * p), np.float32)
         for j in range(p):
             cinc[:, 2 * j] = corners[:, j] == self.lo[j]
             cinc[:, 2 * j + 1] = corners[:, j] == self.hi[j]
         core = [i for i in range(self.M) if not self.degenerate[i]]
         clipped = {i: (self.V[i], self.inc[i]) for i in core}
         fringe = [i for i in range(self.M) if self.degenerate[i] and i in self.degen_box]
-        self.planes, self.plane_key = [], {}
-        self.nodes, self.leaves = [], []
-        self.depth = 0
-        self.root = self._grow(core, clipped, fringe, (corners, cinc), 0)
+        pts = np.arange(SAMPLES)
+        while True:
+            self.planes, self.nodes, self.leaves = [], [], []
+            self.depth = 0
+            self.proofs = [0, 0]
+            try:
+                self.root = self._grow(core, clipped, fringe, (corners, cinc), pts, 0)
+                break
+            except _Overlapping:
+                self.continuous = False     # the flag claims a partition; the regions overlap: treat as such
         return Tree(planes=self.planes, nodes=self.nodes, leaves=self.leaves, root=self.root, lo=self.lo,
                     hi=self.hi, reach=self.reach, outside_nan=not bool(self.unbounded.any()),
+                    continuous=self.continuous, row_order=self._row_order(),
                     stats={"nodes": len(self.nodes), "leaves": len(self.leaves), "depth": self.depth,
                            "laws": int(len(np.unique(self.law))), "planes": len(self.planes),
                            "build_s": time.perf_counter() - self.t0, "clips": self.clips,
-                           "degenerate": int(self.degenerate.sum())})
+                           "degenerate": int(self.degenerate.sum()), "disjoint": self.disjoint,
+                           "lists": sum(lf.kind == "list" for lf in self.leaves), "covered": self.proofs[0],
+                           "unproven": self.proofs[1]})
 
-    def _grow(self, core, clipped, fringe, cell, depth):
+    def _grow(self, core, clipped, fringe, cell, pts, depth, path=frozenset(), guard=None):
         self._check_work()
         self.depth = max(self.depth, depth)
-        p = self.p
         cellV = cell[0]
         core, cov = self._dominate(core, cellV)
-        laws = {int(self.law[i]) for i in core}
         if not core:
-            return self._leaf(Leaf("nan") if not fringe else Leaf("vec"))
+            return self._leaf(Leaf("vec", fallback=self._fallback((), fringe)) if fringe else Leaf("nan"))
+        laws = {int(self.law[i]) for i in core}
+        rare = not len(pts)        # no sampled point: a small cell, kept small in the tree
+        limit = depth >= MAX_DEPTH or len(self.nodes) >= self.max_nodes
+        leaf = None
         if len(laws) == 1:
-            return self._leaf(self._law_leaf(core, cov, cellV, clipped))
+            if cov.any():
+                self.proofs[0] += 1
+                return self._leaf(Leaf("law", region=core[int(np.flatnonzero(cov)[0])], covered=True))
+            order = self._by_size(core, clipped)          # largest pieces first
+            P = None
+            if guard is not None:
+                outer, P = guard                          # a part of a covered cell: covered by its candidates
+            else:
+                outer = self._law_cover(core, clipped, cell, pts, path, order, prove=not rare or len(core) == 1)
+            if outer is not None:
+                if self.M <= LARGE:
+                    outer, P = self._essential(outer, cell, P)   # else all: a guard of implied rows too
+                if outer and not limit and self.M <= LARGE:
+                    found = self._guard_split(core, clipped, cell, pts, outer, P)
+                    if found is not None:
+                        a, b, smin, smax, parts = found
+                        return self._node(core, clipped, fringe, cell, pts, depth, a, b, smin, smax, path,
+                                          guard=[(outer, parts[0]), (outer, parts[1])])
+                self.proofs[0] += 1
+                return self._leaf(Leaf("law", region=order[0], checks=("cands", tuple((i, ()) for i in order)),
+                                       covered=True, guard=tuple(self._emit(a, b) for _k, a, b in outer),
+                                       fallback=self._fallback(order, fringe)))
+            leaf = Leaf("law", region=order[0], checks=("cands", tuple(zip(order, self._residuals(order, cellV)))),
+                        fallback=self._fallback(order, fringe))
+            if rare:
+                self.proofs[1] += 1
+                return self._leaf(leaf)
+        elif rare and len(core) <= LIST_SMALL:
+            return self._list_leaf(core, clipped, fringe, cellV)
         found = None
-        if depth < MAX_DEPTH and len(self.nodes) < self.max_nodes:
-            found = self._split(core, clipped, cell, len(laws))
+        if not limit and (len(core) >= AXIS_MIN or (self.M > LARGE and len(core) >= 2)):
+            found = self._axis_split(core, clipped, cellV, exact=len(core) < AXIS_MIN)
+        if found is None and not limit:
+            found = self._split(core, clipped, cell, pts, len(laws))
         if found is None:
+            if leaf is not None:
+                self.proofs[1] += 1
+                return self._leaf(leaf)
             if len(self.nodes) >= self.max_nodes:
                 raise TreeUnavailable(f"the tree exceeds {self.max_nodes} nodes")
             if len(core) > LIST_LEAF_MAX:
                 return self._leaf(Leaf("vec"))
-            return self._leaf(Leaf("list", cands=tuple((i, self._residual(i, cellV)) for i in core)))
-        a, b, sL, sR = found
+            return self._list_leaf(core, clipped, fringe, cellV)
+        a, b, smin, smax, key = found
+        return self._node(core, clipped, fringe, cell, pts, depth, a, b, smin, smax,
+                          path if key < 0 else path | {key})
+
+    def _row_order(self):
+        out = []
+        for i in range(self.M):
+            m = len(self.h[i])
+            if self.inc[i] is None or not m:
+                out.append(tuple(range(m)))
+            else:
+                size = self.inc[i][:, :m].sum(0)
+                out.append(tuple(int(r) for r in np.lexsort((np.arange(m), -size))))
+        return out
+
+    def _list_leaf(self, core, clipped, fringe, cellV):
+        return self._leaf(Leaf("list", cands=tuple(zip(core, self._residuals(core, cellV))),
+                               fallback=self._fallback(self._by_size(core, clipped), fringe)))
+
+    def _fallback(self, core, fringe):
+        """(candidates, fringe) as tuples: the regions that may contain θ in the cell; the candidates in the order
+        given (largest first) when regions do not overlap, else both in partition order; fringe None when longer
+        than FALLBACK_MAX."""
+        core = [int(i) for i in core] if self.continuous else sorted(int(i) for i in core)
+        rest = sorted(int(i) for i in set(fringe) - set(core))
+        return tuple(core), (tuple(rest) if len(rest) <= FALLBACK_MAX else None)
+
+    def _by_size(self, core, clipped):
+        """The candidates, largest piece first (by the product of the principal extents of its vertices;
+        of its bounding box's for large partitions)."""
+        if len(core) < 2:
+            return list(core)
+        vol = {}
+        for i in core:
+            V = clipped[i][0]
+            if len(V) < 2:
+                vol[i] = 0.0
+            elif self.M > LARGE:
+                vol[i] = float(np.prod(V.max(0) - V.min(0) + 1e-300))
+            else:
+                vol[i] = float(np.prod(np.linalg.svd(V - V.mean(0), compute_uv=False) + 1e-300))
+        return sorted(core, key=lambda i: (-vol[i], i))
+
+    def _node(self, core, clipped, fringe, cell, pts, depth, a, b, smin, smax, path, guard=None):
+        """Split the cell by a'θ ≤ b (a unit normal) and grow both children."""
         node = len(self.nodes)
         self.nodes.append([self._plane(a, b), None, None])
-        for side, sgn, s_of in ((1, 1.0, sL), (2, -1.0, sR)):
-            # side 1: a'θ ≤ b (s = a'θ − b ≤ 0); side 2: a'θ > b
-            new_core, new_clip, new_fringe = [], {}, []
-            for i in core:
-                V, inc = clipped[i]
-                s = sgn * (V @ a - b)
-                if s.min() < -self.eps_core:
-                    res = self._cut(V, inc, s)
-                    if res is not None:
-                        new_core.append(i)
-                        new_clip[i] = res
-                        continue
-                if s.min() <= self.reach:
-                    new_fringe.append(i)
-            for i in fringe:
-                if self._fringe_near(i, a, b, sgn):
-                    new_fringe.append(i)
-            # dropped (dominated) candidates of the parent are not needed
-            s = sgn * (cellV @ a - b)
-            ccell = self._cut(cellV, cell[1], s)
-            if ccell is None:
-                child = self._leaf(Leaf("vec") if (new_core or new_fringe) else Leaf("nan"))
+        kids = {1: ([], {}, []), 2: ([], {}, [])}
+        for n, i in enumerate(core):
+            lo_s, hi_s = smin[n], smax[n]
+            V, inc = clipped[i]
+            if lo_s < -self.eps_v and hi_s > self.eps_v:
+                # the parts of a covered cell need only know which candidates may meet them: no clip
+                left, right = ((V, inc), (V, inc)) if guard is not None else self._cut(V, inc, V @ a - b)
             else:
-                child = self._grow(new_core, new_clip, sorted(set(new_fringe)), ccell, depth + 1)
+                left, right = ((V, inc), None) if hi_s <= self.eps_v else (None, (V, inc))
+            for side, part, inside, near in ((1, left, lo_s < -self.eps_core, lo_s <= self.reach),
+                                             (2, right, hi_s > self.eps_core, -hi_s <= self.reach)):
+                if inside and part is not None:
+                    kids[side][0].append(i)
+                    kids[side][1][i] = part
+                elif near:
+                    kids[side][2].append(i)
+        if fringe:
+            fl, fr = self._fringe_split(fringe, a, b)
+            kids[1][2].extend(fl)
+            kids[2][2].extend(fr)
+        cl, cr = self._cut(cell[0], cell[1], cell[0] @ a - b)
+        x = _mm(self.X[pts], a) - b if len(pts) else np.zeros(0)
+        for side, ccell, sel in ((1, cl, x <= 0), (2, cr, x > 0)):
+            new_core, new_clip, new_fringe = kids[side]
+            new_fringe = sorted(set(new_fringe))
+            if ccell is None:
+                child = self._leaf(Leaf("vec", fallback=self._fallback(self._by_size(new_core, new_clip), new_fringe))
+                                   if (new_core or new_fringe) else Leaf("nan"))
+            else:
+                child = self._grow(new_core, new_clip, new_fringe, ccell, pts[sel], depth + 1, path,
+                                   None if guard is None else guard[side - 1])
             self.nodes[node][side] = child
         return node
 
-    def _fringe_near(self, i, a, b, sgn):
-        if self.V[i] is not None:
-            return (sgn * (self.V[i] @ a - b)).min() <= self.reach
-        lo, hi = self.degen_box[i]
-        c = sgn * a
-        smin = np.sum(np.where(c > 0, c * lo, c * hi)) - sgn * b
-        return smin <= self.reach
+    def _fringe_split(self, fringe, a, b):
+        """Fringe regions within reach of each side of a'θ ≤ b."""
+        fr = np.array(fringe)
+        smin = np.full(len(fr), np.inf)
+        smax = np.full(len(fr), -np.inf)
+        hasv = self.fv_len[fr] > 0
+        if hasv.any():
+            ids = fr[hasv]
+            rows, offs = self._ranges(self.fv_off[ids], self.fv_len[ids])
+            S = _mm(self.fv[rows], a) - b
+            smin[hasv] = np.minimum.reduceat(S, offs)
+            smax[hasv] = np.maximum.reduceat(S, offs)
+        for n in np.flatnonzero(~hasv):
+            lo, hi = self.degen_box[int(fr[n])]
+            smin[n] = np.sum(np.where(a > 0, a * lo, a * hi)) - b
+            smax[n] = np.sum(np.where(a > 0, a * hi, a * lo)) - b
+        return fr[smin <= self.reach].tolist(), fr[-smax <= self.reach].tolist()
 
-    def _plane(self, a, b):
-        m = np.max(np.abs(a))
+    @staticmethod
+    def _emit(a, b):
+        """The plane a'θ ≤ b as emitted: scaled so that max |a_j| = 1 (that coefficient exactly ±1)."""
         j = int(np.argmax(np.abs(a)))
         ea, eb = a / abs(a[j]), b / abs(a[j])
         ea[j] = math.copysign(1.0, a[j])
         ea[np.abs(ea) < 1e-15] = 0.0
-        del m
-        self.planes.append((ea, float(eb)))
+        return ea, float(eb)
+
+    def _plane(self, a, b):
+        self.planes.append(self._emit(a, b))
         return len(self.planes) - 1
 
     def _leaf(self, leaf):
         self.leaves.append(leaf)
         return -len(self.leaves)
 
-    def _law_leaf(self, core, cov, cellV, clipped=None):
-        rep = core[0]
-        if cov.any():
-            return Leaf("law", region=rep)
-        # every candidate has the same law: test the largest pieces first (then the fewest rows)
-        order = list(core)
-        if clipped is not None:
-            vol = {i: float(np.prod(np.ptp(clipped[i][0], axis=0) + 1e-300)) for i in core}
-            order.sort(key=lambda i: (-vol[i], i))
-        return Leaf("law", region=rep, checks=("cands", tuple((i, self._residual(i, cellV)) for i in order)))
+    # ------------------------------------------------------- one-law cells
+    def _outer(self, core, clipped, cell, pts):
+        """The candidates' outer facets that cut the cell: [(key, a, b)] (unit a'θ ≤ b; most samples beyond
+        first)."""
+        cellV = cell[0]
+        keys = sorted({ko for i in core for ko in self.row_plane[i]})
+        if not keys:
+            return []
+        A = np.array([o * self.A[k] for k, o in keys])
+        b = np.array([o * self.b[k] for k, o in keys])
+        sc = cellV @ A.T - b
+        cut = (sc.max(0) > self.eps_core) & (sc.min(0) < -self.eps_core)
+        if not cut.any():
+            return []
+        Vall, _offs = self._stack(core, clipped)
+        ok = cut & ((_mm(Vall, A.T) - b).max(0) <= self.eps_core)
+        idx = np.flatnonzero(ok)
+        if not len(idx):
+            return []
+        A, b = A[idx], b[idx]
+        if len(pts):
+            beyond = ((_mm(self.X[pts], A.T) - b) > 0).astype(float).T @ self.pt_w[pts]
+        else:
+            beyond = np.zeros(len(b))
+        far = (cellV @ A.T - b).max(0)
+        order = np.lexsort((np.arange(len(b)), -far, -beyond))
+        return [(keys[idx[k]], A[k], float(b[k])) for k in order]
 
-    def _split(self, core, clipped, cell, n_laws):
+    def _law_cover(self, core, clipped, cell, pts, path, order, prove=True):
+        """The outer facets [(key, a, b)] of a one-law cell whose candidates provably cover the rest of it,
+        else None."""
+        if not prove:
+            return None
+        outer = self._outer(core, clipped, cell, pts)
+        # one candidate: the cell cut by its rows is its piece
+        if len(core) == 1 or self._proved(order, clipped, {key for key, _a, _b in outer}, path, cell):
+            return outer
+        return None
+
+    def _essential(self, outer, cell, P=None):
+        """The outer facets that are facets of P = cell ∩ outer (the others are implied there), and P."""
+        if P is None:
+            P = cell
+            for _k, a, b in outer:
+                left, _right = self._cut(P[0], P[1], P[0] @ a - b)
+                if left is None:
+                    break
+                P = left
+        if not outer:
+            return outer, P
+        Ag = np.array([a for _k, a, _b in outer])
+        bg = np.array([b for _k, _a, b in outer])
+        active = (np.abs(P[0] @ Ag.T - bg) <= self.eps_core).sum(0) >= self.p
+        return [g for g, on in zip(outer, active) if on], P
+
+    def _guard_split(self, core, clipped, cell, pts, outer, P):
+        """A plane that shortens a covered cell's guard, or None. Each part is guarded by those outer facets that
+        are facets of P ∩ its side (P = cell ∩ outer facets). Candidates: the cell's coordinate mid-planes, the
+        candidates' facets and the bisectors of pairs of outer facets (one of the two is implied on each side).
+        With samples: the plane that lowers their cost by a share GUARD_GAIN; else, for a guard costing more
+        than GUARD_LONG, the one that shortens the longer part's guard (with the plane) by GUARD_STEP."""
         cellV = cell[0]
         p = self.p
+        Ag = np.array([a for _k, a, _b in outer])
+        bg = np.array([b for _k, _a, b in outer])
+        pg = self._plane_cost((np.abs(Ag) > 1e-15 * np.abs(Ag).max(1, keepdims=True)).sum(1))
+        G = float(pg.sum())
+        lo, hi = cellV.min(0), cellV.max(0)
+        planes = [(np.eye(p)[j], 0.5 * (lo[j] + hi[j])) for j in range(p) if hi[j] - lo[j] > 1e3 * self.eps_core]
         pool = np.unique(np.concatenate([self.facets[i] for i in core]))
         A, b = self.A[pool], self.b[pool]
-        sc = cellV @ A.T - b
-        cuts = (sc.min(0) < -self.eps_core) & (sc.max(0) > self.eps_core)
-        A, b = A[cuts], b[cuts]
         if len(b) > POOL:
             sel = np.unique(np.linspace(0, len(b) - 1, POOL).round().astype(int))
             A, b = A[sel], b[sel]
+        # bisectors of outer facets adjacent in P (sharing p - 1 vertices)
+        act = (np.abs(P[0] @ Ag.T - bg) <= self.eps_core).astype(np.float32)
+        shared = act.T @ act
+        for x, y in zip(*np.nonzero(np.triu(shared >= p - 1, 1))):
+            d = Ag[x] - Ag[y]
+            n = np.linalg.norm(d)
+            if n > 1e-9:
+                planes.append((d / n, float(bg[x] - bg[y]) / n))
+        if planes:
+            A = np.vstack([A] + [e[None, :] for e, _c in planes])
+            b = np.r_[b, [c for _e, c in planes]]
+        sc = P[0] @ A.T - b
+        keep = (sc.min(0) < -self.eps_core) & (sc.max(0) > self.eps_core)      # planes that cut P
+        A, b = A[keep], b[keep]
+        if not len(b):
+            return None
+        pc = self._plane_cost((np.abs(A) > 1e-15 * np.abs(A).max(1, keepdims=True)).sum(1))
+
+        split = {}
+
+        def guards(k):          # exact: each part's guard cost
+            cl, cr = _clip2(P[0], P[1], P[0] @ A[k] - b[k], self.eps_v, p)
+            self.clips += 1
+            if cl is None or cr is None:
+                return None
+            split[k] = (cl, cr)
+            return [float(pg[(np.abs(part[0] @ Ag.T - bg) <= self.eps_core).sum(0) >= p].sum()) for part in (cl, cr)]
+
+        best = None
+        if len(pts) >= MIN_SAMPLES:
+            X = self.X[pts]
+            W = float(self.pt_w[pts].sum())
+            feas = (self.cls[pts] != self.nan_cls).astype(float)
+            left = (_mm(X, A.T) <= b).astype(np.float32)                   # (n, K)
+            fL = feas @ left
+            fR = feas.sum() - fL
+            leaf_cost = float(feas.sum()) * G
+            # estimate: a part keeps the outer facets that some of its samples lie beyond
+            beyond = (_mm(X, Ag.T) > bg).astype(np.float32)                # (n, G)
+            est = W * pc + fL * (((left.T @ beyond) > 0) @ pg) + fR * ((((1 - left).T @ beyond) > 0) @ pg)
+            order = np.lexsort((np.arange(len(b)), est))
+            for k in order[:GUARD_TRIES]:
+                g = guards(k)
+                if g is None:
+                    continue
+                cost = W * pc[k] + fL[k] * g[0] + fR[k] * g[1]
+                if cost < GUARD_GAIN * leaf_cost and (best is None or cost < best[0]):
+                    best = (cost, k)
+        if best is None and G > GUARD_LONG and len(pts):
+            # worst case first: the bisectors (last), then the rest
+            for k in list(range(len(b) - 1, -1, -1))[:GUARD_TRIES]:
+                g = guards(k)
+                if g is None:
+                    continue
+                worst = pc[k] + max(g)
+                if worst <= G - GUARD_STEP and (best is None or (worst, sum(g)) < best[0]):
+                    best = ((worst, sum(g)), k)
+        if best is None:
+            return None
+        k = best[1]
+        Vall, offs = self._stack(core, clipped)
+        S = Vall @ A[k] - b[k]
+        return A[k], float(b[k]), np.minimum.reduceat(S, offs), np.maximum.reduceat(S, offs), split[k]
+
+    def _proved(self, order, clipped, outer, path, cell):
+        """The pieces cover P = cell ∩ outer facets: every facet of a piece inside P is covered from beyond.
+
+        Walking from inside a piece to a point of P outside every piece, one leaves the last
+        piece through a facet inside P; when every such facet (a region row, not an outer facet
+        nor a plane of the cell, active at ≥ p of the piece's vertices) lies, within cover, in
+        the candidates beyond it (those with the same plane, the other way round) — one
+        containing it, or their union by a region difference in the facet — there is no such
+        point. Candidates overlapping each other are fine; fringe regions do not count.
+        """
+        p = self.p
+        by_plane = {}
+        for i in order:
+            for ko in self.row_plane[i]:
+                by_plane.setdefault(ko, []).append(i)
+        used = [0]
+        cellV = cell[0]
+        for i in order:
+            V, inc = clipped[i]
+            m = len(self.h[i])
+            cols = inc[:, m:]
+            for r, (k, o) in enumerate(self.row_plane[i]):
+                if (k, o) in outer or k in path:
+                    continue                          # on the boundary of P
+                on = inc[:, r] > 0
+                if on.sum() < p:
+                    continue                          # not a facet of the piece
+                if cols.shape[1] and np.any(cols[on].min(0) > 0):
+                    continue                          # on a plane of the cell
+                if (o * (cellV @ self.A[k] - self.b[k])).max() <= self.eps_core:
+                    continue                          # the cell lies on the piece's side: on its boundary
+                common = inc[on].min(0) > 0
+                common[r] = False
+                common[:m][self.row_key[i] == k] = False      # rows of i on the same plane
+                if common.any():
+                    continue                          # in two facets: a lower-dimensional face
+                FV = V[on]
+                beyond = [j for j in by_plane.get((k, -o), ()) if j != i]
+                if not beyond:
+                    return False
+                if any(np.max(FV @ self.H[j].T - self.h[j]) <= self.cover for j in beyond):
+                    continue
+                if not self._covered_face((FV, inc[on]), beyond, k, used):
+                    return False
+        return True
+
+    def _covered_face(self, face, cands, plane, used):
+        """The face (vertices, incidence) minus each candidate in turn (its rows on ``plane`` skipped) leaves
+        only pieces within cover of the candidate subtracted."""
+        parts = [face]
+        for i in cands:
+            rows = [r for r, (k, _o) in enumerate(self.row_plane[i]) if k != plane]
+            Hn, hn, H, h = self.Hn[i][rows], self.hn[i][rows], self.H[i], self.h[i]
+            new = []
+            for Q in parts:
+                S = Q[0] @ Hn.T - hn
+                if np.any(S.min(0) > self.eps_core):
+                    new.append(Q)          # i misses Q
+                    continue
+                cur = Q
+                for r in np.flatnonzero(S.max(0) > self.eps_v):
+                    s = cur[0] @ Hn[r] - hn[r]
+                    if s.max() <= self.eps_v:
+                        continue
+                    inside, outside = self._cut(cur[0], cur[1], s)
+                    used[0] += 1
+                    if outside is not None and np.max(outside[0] @ H.T - h) > self.cover:
+                        new.append(outside)
+                    cur = inside
+                    if cur is None:
+                        break
+                if used[0] > PROOF_CLIPS:
+                    return False
+            parts = new
+            if not parts:
+                return True
+        return False
+
+    # ------------------------------------------------------------ splitting
+    def _split(self, core, clipped, cell, pts, n_laws):
+        cellV = cell[0]
+        p = self.p
+        pool = np.unique(np.concatenate([self.facets[i] for i in core]))
+        A, b, pc = self.A[pool], self.b[pool], self.A_cost[pool]
+        sc = cellV @ A.T - b
+        cuts = (sc.min(0) < -self.eps_core) & (sc.max(0) > self.eps_core)
+        A, b, pc, pool = A[cuts], b[cuts], pc[cuts], pool[cuts]
+        if len(b) > POOL:
+            sel = np.unique(np.linspace(0, len(b) - 1, POOL).round().astype(int))
+            A, b, pc, pool = A[sel], b[sel], pc[sel], pool[sel]
         lo, hi = cellV.min(0), cellV.max(0)
-        mid = []
+        extra = []
         for j in range(p):
             if hi[j] - lo[j] > 1e3 * self.eps_core:
                 e = np.zeros(p)
                 e[j] = 1.0
-                mid.append((e, 0.5 * (lo[j] + hi[j])))
-        extra = [m for m in mid]
+                extra.append((e, 0.5 * (lo[j] + hi[j])))
         if self.obj and not self.continuous:
             extra += self._cost_planes(core, cellV)
         if extra:
-            A = np.vstack([A] + [e[0][None, :] for e in extra])
+            Ae = np.array([e[0] for e in extra])
+            A = np.vstack([A, Ae])
             b = np.r_[b, [e[1] for e in extra]]
+            pc = np.r_[pc, self._plane_cost((np.abs(Ae) > 1e-15 * np.abs(Ae).max(1, keepdims=True)).sum(1))]
         if not len(b):
             return None
-        Vall = np.vstack([clipped[i][0] for i in core])
-        offs = np.cumsum([0] + [len(clipped[i][0]) for i in core])[:-1]
-        S = Vall @ A.T - b
+        Vall, offs = self._stack(core, clipped)
+        S = _mm(Vall, A.T) - b
         smin = np.minimum.reduceat(S, offs, axis=0)
         smax = np.maximum.reduceat(S, offs, axis=0)
         inL, inR = smin < -self.eps_core, smax > self.eps_core        # (n, K)
         lawv = np.array([self.law[i] for i in core])
         _u, inv = np.unique(lawv, return_inverse=True)
-        onehot = np.zeros((len(core), len(_u)), np.int32)
+        onehot = np.zeros((len(core), len(_u)), np.float32)
         onehot[np.arange(len(core)), inv] = 1
-        lawsL = ((inL.T.astype(np.int32) @ onehot) > 0).sum(1)
-        lawsR = ((inR.T.astype(np.int32) @ onehot) > 0).sum(1)
+        lawsL = ((inL.T.astype(np.float32) @ onehot) > 0).sum(1)
+        lawsR = ((inR.T.astype(np.float32) @ onehot) > 0).sum(1)
         nL, nR = inL.sum(0), inR.sum(0)
         n = len(core)
         big_laws = np.maximum(lawsL, lawsR)
@@ -624,26 +1387,94 @@ class _Builder:
         if not self.continuous:
             order = np.lexsort((np.arange(len(b)), nL + nR, np.maximum(nL, nR), big_laws))[:SCORED]
             for k in order:
-                big_laws[k] = max(self._laws_after(core, inL[:, k], cell, A[k], b[k], 1.0),
-                                  self._laws_after(core, inR[:, k], cell, A[k], b[k], -1.0))
+                lawsL[k] = self._laws_after(core, inL[:, k], cell, A[k], b[k], 1.0)
+                lawsR[k] = self._laws_after(core, inR[:, k], cell, A[k], b[k], -1.0)
+                big_laws[k] = max(lawsL[k], lawsR[k])
         ok = (big_laws < n_laws) | (np.maximum(nL, nR) < n)
-        if not self.continuous and len(np.unique(self.gid)) == 1:
+        if not self.continuous and self.n_gamma == 1:
             ok |= nL + nR < 2 * n      # overlapping, affine cost differences: shrink cells until one covers
-        if not self.continuous and len(np.unique(self.gid)) > 1:
+        if not self.continuous and self.n_gamma > 1:
             # overlapping regions with non-affine cost differences: a split must resolve a law,
             # or cut the candidates by a quarter
             ok &= (big_laws < n_laws) | ((np.maximum(nL, nR) <= 0.75 * n) & (n > LIST_MAX))
         if not ok.any():
             return None
-        key = np.lexsort((np.arange(len(b)), nL + nR, np.maximum(nL, nR), big_laws))
+        # estimated cost: the sampled θ's comparisons, plus NODE_COST per node the children will still need
+        if len(pts) >= MIN_SAMPLES:
+            grow = 1.0 + np.where(lawsL >= 2, nL - 1, 0) + np.where(lawsR >= 2, nR - 1, 0)
+            score = np.round(self._sample_score(pts, A, b, pc, lawsL, lawsR) + NODE_COST * grow, 12)
+        else:
+            score = np.zeros(len(b))
+        if len(pts):
+            key = np.lexsort((np.arange(len(b)), nL + nR, np.maximum(nL, nR), big_laws, score))
+        else:       # a cell without samples: get to list leaves in few, balanced splits
+            key = np.lexsort((np.arange(len(b)), big_laws, nL + nR, np.maximum(nL, nR)))
         key = [k for k in key if ok[k]]
         k = key[0]
-        return A[k], float(b[k]), inL[:, k], inR[:, k]
+        return A[k], float(b[k]), smin[:, k], smax[:, k], int(pool[k]) if k < len(pool) else -1
+
+    def _sample_score(self, pts, A, b, pc, lawsL, lawsR):
+        """Estimated cost per plane: its evaluation for the cell's samples plus their remaining depth per child."""
+        cls = self.cls[pts]                      # sorted: the samples are ordered by class
+        starts = np.r_[0, np.flatnonzero(np.diff(cls)) + 1]
+        cw = self.cls_w[cls[starts]][:, None]
+        left = (_mm(self.X[pts], A.T) <= b).astype(np.float32)         # (n, K)
+        cL = np.add.reduceat(left, starts, axis=0) * cw                # (classes present, K) weighted counts
+        tot = np.diff(np.r_[starts, len(pts)])[:, None] * cw
+        cR = tot - cL
+        W = float(tot.sum())
+        out = W * pc
+        for c, laws in ((cL, lawsL), (cR, lawsR)):
+            nW = c.sum(0)
+            ent = _xlogx(nW) - _xlogx(c).sum(0)                       # nW · entropy
+            out = out + ent + nW * np.log2(np.maximum(laws, 1))
+        return out / self.W_total
+
+    def _axis_split(self, core, clipped, cellV, exact=False):
+        """A coordinate plane x_j = c that cuts few of many candidates and halves them, or None.
+
+        By the pieces' bounding boxes alone (exact: from their vertices), every position at once
+        (sorted bounds): the candidates left and right of x_j = c and those cut. The best plane
+        minimises (cut candidates · AXIS_CUT_WEIGHT + the larger side); it is taken when it cuts at
+        most AXIS_CUT of them and its larger side keeps at most AXIS_BALANCE of them.
+        """
+        n, p, e = len(core), self.p, self.eps_core
+        lo, hi = self.blo[core], self.bhi[core]
+        moved = [k for k, i in enumerate(core) if clipped[i][0] is not self.V[i]]
+        if moved:
+            lo, hi = lo.copy(), hi.copy()
+            for k in moved:
+                V = clipped[core[k]][0]
+                lo[k], hi[k] = V.min(0), V.max(0)
+        clo, chi = cellV.min(0) + 1e3 * e, cellV.max(0) - 1e3 * e
+        slo, shi = np.sort(lo, axis=0), np.sort(hi, axis=0)
+        best = None
+        for j in range(p):
+            cs = np.concatenate([slo[:, j], shi[:, j]])      # every bound (repeats score alike)
+            cs = cs[(cs > clo[j]) & (cs < chi[j])]
+            if not len(cs):
+                continue
+            nL = np.searchsorted(slo[:, j], cs - e, side="left")
+            nR = n - np.searchsorted(shi[:, j], cs + e, side="right")
+            cut = np.maximum(nL + nR - n, 0)
+            score = cut * AXIS_CUT_WEIGHT + np.maximum(nL, nR)
+            k = int(np.lexsort((cs, score))[0])     # the lowest c of the best score
+            if best is None or score[k] < best[0]:
+                best = (int(score[k]), j, float(cs[k]), int(cut[k]), int(max(nL[k], nR[k])))
+        if best is None:
+            return None
+        _score, j, c, cut, big = best
+        if cut > (0 if exact else AXIS_CUT * n) or big > AXIS_BALANCE * n:
+            return None
+        a = np.zeros(p)
+        a[j] = 1.0
+        return a, c, lo[:, j] - c, hi[:, j] - c, -1
 
     def _laws_after(self, core, mask, cell, a, b, sgn):
         cands = [c for c, m in zip(core, mask) if m]
         s = sgn * (cell[0] @ a - b)
-        cc = self._cut(cell[0], cell[1], s)
+        cc, _r = _clip2(cell[0], cell[1], s, self.eps_v, self.p)
+        self.clips += 1
         if cc is None or not cands:
             return 0
         kept, _cov = self._dominate(cands, cc[0])

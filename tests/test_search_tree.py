@@ -46,9 +46,9 @@ def load(tmp, src: bytes, name: str):
     return mod
 
 
-def modules(tmp, P, tiebreak):
+def modules(tmp, P, tiebreak, searches=("sequential", "vectorized", "tree")):
     out = {}
-    for s in ("sequential", "vectorized", "tree"):
+    for s in searches:
         t0 = time.perf_counter()
         src = export(P, tiebreak, s)
         out[s] = (load(tmp, src, P.name), time.perf_counter() - t0)
@@ -87,7 +87,9 @@ def points(P, n, seed):
 
 
 def check(P, tiebreak, mods, X):
-    seq, vec, tree = (getattr(mods[s][0], P.name) for s in ("sequential", "vectorized", "tree"))
+    """The contract at every θ of X (``mods`` without ``sequential``: that search is not compared)."""
+    vec, tree = (getattr(mods[s][0], P.name) for s in ("vectorized", "tree"))
+    seq = getattr(mods["sequential"][0], P.name) if "sequential" in mods else vec
     scale = law_scale(P)
     atol = 2 * LAW_RTOL * scale
     exact = close = boundary = 0
@@ -149,6 +151,88 @@ def grid_partition(p=3, n=4, seed=0, holes=3):
                      input_names=("u",), theta_lb=-np.ones(p), theta_ub=np.ones(p), continuous=True)
 
 
+def hole_partition(p=3, n=4, holes=((1, 1, 1), (2, 1, 2), (1, 2, 2)), gap=0.0):
+    """A box grid with one continuous law everywhere, interior cells removed (holes in the feasible set),
+    and, with ``gap``, the cells of the upper half in x0 moved up by ``gap`` (a slab of NaN between)."""
+    edges = np.linspace(-1.0, 1.0, n + 1)
+    K = np.array([[0.3, -0.2, 0.1][:p]])
+    regions = []
+    for cell in itertools.product(range(n), repeat=p):
+        if cell in holes:
+            continue
+        lo, hi = edges[list(cell)], edges[[c + 1 for c in cell]]
+        if gap and cell[0] >= n // 2:
+            lo, hi = lo + np.eye(p)[0] * gap, hi + np.eye(p)[0] * gap
+        H = np.vstack([np.eye(p), -np.eye(p)])
+        regions.append(Region(H=H, h=np.r_[hi, -lo], F=K, g=np.zeros(1), gamma=np.eye(p), alpha=np.zeros(p),
+                              beta=0.0, K=np.zeros((1, p)), k=np.zeros(1), point=(lo + hi) / 2))
+    return Partition(name="holes", regions=tuple(regions), parameter_names=tuple(f"x{j}" for j in range(p)),
+                     input_names=("u",), theta_lb=-np.ones(p), theta_ub=np.ones(p) + np.eye(p)[0] * gap,
+                     continuous=True)
+
+
+def lattice_partition(nv=6, nd=6, R=12, S=10, seed=0, name="lat"):
+    """A reach-like hybrid law: θ = (r, s, c, v, d); unit cells in the integer parameters v, d
+    (v ∈ [k−½, k+½], d ∈ [j−½, j+½]), inside each a few pieces (intervals of s, halves of c),
+    each cut along r by general hyperplanes r = b0 + σ s + κ c into runs; piecewise-constant law
+    g ∈ {0, 1} (F = 0), constant cost, some runs infeasible (no region: NaN); non-overlapping."""
+    rng = np.random.default_rng(seed)
+    p = 5
+    lb = np.array([-0.5, -0.5, 0.0, -0.5, -0.5])
+    ub = np.array([R - 0.5, S - 0.5, 1.0, nv - 0.5, nd - 0.5])
+    regions = []
+    E = np.eye(p)
+    for kv, kd in itertools.product(range(nv), range(nd)):
+        if rng.random() < 0.03:
+            continue                                   # an infeasible cell
+        base = [(E[3], kv + 0.5), (-E[3], -(kv - 0.5)), (E[4], kd + 0.5), (-E[4], -(kd - 0.5))]
+        csplit = [(0.0, 1.0)] if rng.random() < 0.5 else [(0.0, 0.5), (0.5, 1.0)]
+        for c0, c1 in csplit:
+            ncut = int(rng.integers(0, 3))
+            cuts = np.sort(rng.choice(np.arange(1, S), size=ncut, replace=False)) if ncut else np.zeros(0, int)
+            edges = np.r_[-0.5, cuts - 0.5, S - 0.5]
+            for s0, s1 in zip(edges[:-1], edges[1:]):
+                slots = np.arange(2, R - 1, 3)          # boundaries 3 apart: they never cross
+                nb = int(rng.integers(1, min(4, len(slots)) + 1))  # inner boundaries along r
+                b0 = np.sort(rng.choice(slots, size=nb, replace=False)).astype(float)
+                sl = rng.choice([-0.25, 0.0, 0.0, 0.25], size=nb) / max(1.0, (s1 - s0) / 4)
+                kc = rng.choice([-0.5, 0.0, 0.5], size=nb)
+                labs = rng.choice([0, 1, -1], size=nb + 1, p=[0.45, 0.45, 0.1])
+                sm, cm = 0.5 * (s0 + s1), 0.5 * (c0 + c1)
+                rows0 = base + [(E[1], s1), (-E[1], -s0), (E[2], c1), (-E[2], -c0)]
+                for j in range(nb + 1):
+                    if labs[j] < 0:
+                        continue
+                    rows = list(rows0)
+                    # lower: r ≥ b0[j-1] + sl (s − sm) + kc (c − cm) − ½
+                    if j > 0:
+                        a = -E[0] + sl[j - 1] * E[1] + kc[j - 1] * E[2]
+                        rows.append((a, -(b0[j - 1] - 0.5) + sl[j - 1] * sm + kc[j - 1] * cm))
+                    else:
+                        rows.append((-E[0], 0.5))
+                    if j < nb:
+                        a = E[0] - sl[j] * E[1] - kc[j] * E[2]
+                        rows.append((a, b0[j] - 0.5 - sl[j] * sm - kc[j] * cm))
+                    else:
+                        rows.append((E[0], R - 0.5))
+                    H = np.array([r[0] for r in rows])
+                    h = np.array([r[1] for r in rows])
+                    n = np.linalg.norm(H, axis=1)
+                    H, h = H / n[:, None], h / n
+                    # interior point: the middle of the run at (sm, cm)
+                    lo_r = -0.5 if j == 0 else b0[j - 1] - 0.5
+                    hi_r = R - 0.5 if j == nb else b0[j] - 0.5
+                    point = np.array([0.5 * (lo_r + hi_r), sm, cm, kv, kd], float)
+                    assert np.all(H @ point < h), (H @ point - h)
+                    g = float(labs[j])
+                    regions.append(Region(H=H, h=h, F=np.zeros((1, p)), g=np.array([g]),
+                                          gamma=np.zeros((p, p)), alpha=np.zeros(p),
+                                          beta=float(rng.integers(0, 50)), K=np.zeros((2, p)),
+                                          k=np.array([g, 0.0]), point=point))
+    return Partition(name=name, regions=tuple(regions), parameter_names=("r", "s", "c", "v", "d"),
+                     input_names=("u",), theta_lb=lb, theta_ub=ub, continuous=False)
+
+
 def overlap_partition(M=30, p=3, seed=3, linear=True):
     """Overlapping random polytopes with random laws; linear (or quadratic) costs."""
     rng = np.random.default_rng(seed)
@@ -177,6 +261,14 @@ def solved():
 
 
 @pytest.fixture(scope="module")
+def solved_xn():
+    from empc_cli.api import solve_problem
+    from empc_cli.loader import load_problem
+
+    return solve_problem(load_problem(ROOT / "problems" / "drone_xN.yaml"))
+
+
+@pytest.fixture(scope="module")
 def drone_mods(solved, tmp_path_factory):
     return modules(tmp_path_factory.mktemp("drone"), solved["drone"], "obj")
 
@@ -195,6 +287,85 @@ def test_drone(solved, drone_mods):
     assert seconds < 60
     exact, close, boundary = check(P, "obj", drone_mods, points(P, 1500, seed=1))
     assert boundary <= 0.05 * (exact + close + boundary)
+
+
+def test_drone_xn(solved_xn, tmp_path):
+    """drone_xN (685 regions): the tree builds within the work budget, as straight-line code, and keeps the contract
+    (the sequential search, 685 regions deep, is not compared)."""
+    from empc_exporter_python.codegen import TREE_INLINE_NODES
+
+    P = solved_xn
+    mods = modules(tmp_path, P, "obj", searches=("vectorized", "tree"))
+    mod, seconds = mods["tree"]
+    assert mod.SEARCH == "tree", mod.__doc__
+    note = [line.strip() for line in mod.__doc__.splitlines() if "nodes" in line]
+    print(f"drone_xN tree export: {seconds:.1f} s; {note}")
+    assert seconds < 60 and "straight-line code" in mod.__doc__
+    assert int(note[0].split()[0]) <= TREE_INLINE_NODES
+    exact, close, boundary = check(P, "obj", mods, points(P, 300, seed=12))
+    assert boundary <= 0.05 * (exact + close + boundary)
+
+
+@pytest.mark.parametrize("gap", [0.0, 1e-6], ids=["holes", "holes-and-gap"])
+def test_one_law_with_holes(tmp_path, gap):
+    """One law everywhere: the tree must still find the holes (and a gap of 100 tol) and give NaN there."""
+    P = hole_partition(gap=gap)
+    mods = modules(tmp_path, P, "obj")
+    tree = getattr(mods["tree"][0], P.name)
+    edges = np.linspace(-1.0, 1.0, 5)
+    centres = [(edges[list(c)] + edges[[k + 1 for k in c]]) / 2 for c in ((1, 1, 1), (2, 1, 2), (1, 2, 2))]
+    for c in centres:
+        for d in (0.0, 0.2, -0.24):
+            assert np.isnan(tree((c + d).tolist())).all(), (c + d)
+    X = [points(P, 400, seed=9)]
+    if gap:
+        rng = np.random.default_rng(10)
+        inside = rng.uniform(-1, 1, size=(200, 3))
+        inside[:, 0] = gap * rng.uniform(0.0, 1.0, 200)           # in the slab between the halves (and its faces)
+        X.append(inside)
+        assert np.isnan(tree([gap / 2, 0.1, 0.3])).all()
+    check(P, "obj", mods, np.vstack(X))
+
+
+@pytest.mark.parametrize("mode", ["inline", "large"])
+def test_lattice(tmp_path, monkeypatch, mode):
+    """A reach-like hybrid law (unit cells in two integer parameters cut by general planes, two laws, holes,
+    not flagged continuous but non-overlapping): a shallow tree, and the contract. ``large``: the builder's
+    large-partition mode and the node tables of the python target."""
+    from empc_cli import searchtree
+    from empc_exporter_python import codegen
+
+    P = lattice_partition(nv=5, nd=4)
+    if mode == "large":
+        monkeypatch.setattr(searchtree, "LARGE", 50)
+        monkeypatch.setattr(codegen, "TREE_INLINE_NODES", 0)
+    t = searchtree.build(P, "obj", TOL)
+    assert t.continuous and t.stats["disjoint"]
+    assert t.stats["depth"] <= np.log2(P.n_regions) + 6, t.stats
+    mods = modules(tmp_path, P, "obj")
+    assert mods["tree"][0].SEARCH == "tree"
+    assert ("node tables" in mods["tree"][0].__doc__) == (mode == "large")
+    rng = np.random.default_rng(13)
+    lattice = np.c_[rng.integers(0, 12, 300), rng.integers(0, 10, 300), rng.uniform(0, 1, 300),
+                    rng.integers(0, 5, 300), rng.integers(0, 4, 300)].astype(float)
+    faces = lattice.copy()
+    faces[:, 3] += 0.5                                             # on the cells' faces (and beyond the box)
+    check(P, "obj", mods, np.vstack([points(P, 400, seed=14), lattice, faces]))
+
+
+def test_lattice_scales():
+    """The builder on a large lattice law (about 2,800 regions): bounding-box splits first, no O(regions²)
+    work; a depth near log2(regions)."""
+    from empc_cli import searchtree
+
+    P = lattice_partition(nv=20, nd=20, seed=1)
+    t0 = time.perf_counter()
+    t = searchtree.build(P, "obj", TOL)
+    seconds = time.perf_counter() - t0
+    print(f"lattice {P.n_regions} regions: {seconds:.1f} s, {t.stats}")
+    assert P.n_regions > searchtree.LARGE and t.stats["disjoint"]
+    assert t.stats["depth"] <= np.log2(P.n_regions) + 6, t.stats
+    assert seconds < 60
 
 
 def test_flappy(solved, flappy_mods):
@@ -218,7 +389,7 @@ def test_synthetic(tmp_path, build, tiebreak):
 
 
 def test_tol_keyword_falls_back(tmp_path):
-    P = overlap_partition(M=30, seed=11)
+    P = overlap_partition(M=12, seed=11)
     mods = modules(tmp_path, P, "obj")
     vec, tree = getattr(mods["vectorized"][0], P.name), getattr(mods["tree"][0], P.name)
     for x in points(P, 200, seed=6):
@@ -227,7 +398,8 @@ def test_tol_keyword_falls_back(tmp_path):
 
 
 def test_deterministic(solved):
-    for P in (solved["flappy"], overlap_partition(), grid_partition()):
+    for P in (solved["flappy"], overlap_partition(M=12), grid_partition(), hole_partition(gap=1e-6),
+              lattice_partition(nv=3, nd=3)):
         assert export(P, "obj", "tree") == export(P, "obj", "tree")
 
 

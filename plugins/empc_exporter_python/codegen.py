@@ -17,8 +17,11 @@ over hyperplanes built at export (:mod:`.tree`): straight-line scalar code for
 ≤ 6 parameters and ≤ 4000 nodes, node tables otherwise. Its leaves name laws
 (laws equal within 1e-9 of the size of u are one), so its u may differ by that
 much, and within the tolerance of a boundary it may pick another containing
-region; its NaN pattern is the vectorized search's (it hands θ near or outside
-the feasible set to it). When the tree cannot be built the module uses
+region; its NaN pattern is the vectorized search's (where a leaf's own test
+fails, θ goes to ``_pick`` over the regions that can contain it there, or to the
+vectorized search). θ given as a list or tuple of floats is used as it is;
+other numbers are converted with ``float`` (as before), anything else goes
+through ``_as_theta`` (the documented ValueError). When the tree cannot be built the module uses
 ``vectorized`` and its docstring says why. Every strategy evaluates the chosen
 law left to right (``_law``), so equal choices give equal bits.
 
@@ -84,9 +87,10 @@ RESERVED = frozenset({
     # private data and helpers
     "_H", "_h", "_OFFSETS", "_STARTS", "_F", "_G", "_GAMMA", "_ALPHA", "_BETA",
     "_SHAPE_ERROR", "_as_theta", "_law", "_FL", "_GL", "_array", "_vectorized",
-    "_IN", "_TREE_A", "_TREE_B", "_TREE_L", "_TREE_R", "_TREE_LEAF", "_TREE_ROOT", "_TREE_LO", "_TREE_HI",
+    "_IN", "_U", "_FB", "_pick", "_empty", "_NAN",
+    "_TREE_A", "_TREE_B", "_TREE_L", "_TREE_R", "_TREE_LEAF", "_TREE_LISTS", "_TREE_ROOT", "_TREE_LO", "_TREE_HI",
     # builtins used by the generated code
-    "ValueError", "TypeError", "int", "str", "range", "float", "map", "type", "list", "tuple", "zip",
+    "ValueError", "TypeError", "int", "str", "range", "float", "map", "type", "list", "tuple", "zip", "len",
 })
 
 _WIDTH = 96
@@ -279,9 +283,14 @@ def {fn}(x, *, tol=TOL):
         return _vectorized(x, tol=tol)
     if type(x) is list or type(x) is tuple:
         try:
-            {targets} = map(float, x)
-        except (TypeError, ValueError):
+            {targets} = x
+        except ValueError:
             {targets} = _as_theta(x).tolist()
+        if not ({floats}):
+            try:
+                {targets} = map(float, x)
+            except (TypeError, ValueError):
+                {targets} = _as_theta(x).tolist()
     else:
         {targets} = _as_theta(x).tolist()
     if not ({box}):
@@ -317,6 +326,12 @@ def {fn}(x, *, tol=TOL):
         return _law(r, theta)
     if r == -1:
         return np.full(N_INPUTS, np.nan)
+    if r <= -3:
+        r, cands = _TREE_LISTS[-3 - r]
+        for i in cands:
+            lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
+            if (_H[lo:hi] @ theta - _h[lo:hi] <= TOL).all():
+                return _law(i if r < 0 else r, theta)
     return _vectorized(theta)
 '''
 
@@ -347,14 +362,16 @@ def _tree_parts(partition, options, fn):
         targets = ", ".join(f"t{j}" for j in range(p)) + ("," if p == 1 else "")
         box = " and ".join(f"{_num(t.lo[j])} <= t{j} <= {_num(t.hi[j])}" for j in range(p))
         body, helpers = _tree.render_inline(t, partition, options.tiebreak, fn)
-        outside = "return np.full(N_INPUTS, np.nan)" if t.outside_nan else "return _vectorized(x)"
-        text = _TREE_INLINE.format(fn=fn, targets=targets, box=box, outside=outside).replace("@BODY@", "\n".join(body))
+        outside = "return _NAN.copy()" if t.outside_nan else "return _vectorized(x)"
+        floats = " is ".join(f"type(t{j})" for j in range(p)) + " is float"
+        text = _TREE_INLINE.format(fn=fn, targets=targets, floats=floats, box=box,
+                                   outside=outside).replace("@BODY@", "\n".join(body))
         text = "\n".join(helpers) + "\n\n" + text if helpers else text
         return "tree", note, [], text
     d = _tree.table_data(t, partition)
     data = [
         "# Search tree: node k tests _TREE_A[k] @ x <= _TREE_B[k] (then _TREE_L[k], else _TREE_R[k]),",
-        "# a child c < 0 is leaf -c-1 - a region index, -1 (NaN) or -2 (vectorized search).",
+        "# a child c < 0 is leaf -c-1 - a region index, -1 (NaN), -2 (vectorized search) or -3 - k (_TREE_LISTS[k]).",
         f"_TREE_ROOT = {d['ROOT']}",
         _tuple("_TREE_LO", t.lo, _num),
         _tuple("_TREE_HI", t.hi, _num),
@@ -365,6 +382,9 @@ def _tree_parts(partition, options, fn):
         _tuple("_TREE_L", d["L"], str),
         _tuple("_TREE_R", d["R"], str),
         _tuple("_TREE_LEAF", d["LEAF"], str),
+        "# _TREE_LISTS[k] = (r, candidates): leaf -3 - k, the first candidate containing x gives region r's law",
+        "# (r = -1: its own), none, the vectorized search.",
+        _tuple("_TREE_LISTS", d["LISTS"], lambda e: f"({e[0]},({','.join(map(str, e[1]))},))"),
     ]
     outside = "np.full(N_INPUTS, np.nan)" if t.outside_nan else "_vectorized(theta)"
     return "tree", note, data, _TREE_TABLE.format(fn=fn, outside=outside)

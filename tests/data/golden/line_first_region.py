@@ -150,6 +150,48 @@ def _vectorized(x, *, tol=TOL):
     i = hits[0]
     return _law(i, theta)
 
+# The tree's results: a new array per call (_NAN.copy() is all NaN).
+_empty = np.empty
+_NAN = np.full(N_INPUTS, np.nan)
+_NAN.flags.writeable = False
+
+# _IN[i](t0, ...) - region i contains x (within TOL), None for regions the tree never tests.
+_IN = (
+    lambda t0: t0 + 1.0 <= TOL and -t0 - 2.0 <= TOL,  # region 0
+    lambda t0: t0 - 1.0 <= TOL and -t0 - 1.0 <= TOL,  # region 1
+    lambda t0: t0 - 2.0 <= TOL and -t0 + 1.0 <= TOL,  # region 2
+)
+
+# _U[i](t0, ...) - region i's law at x (as _law computes it), for the regions
+# _pick tests.
+_U = (
+    lambda t0: _array((0.0*t0 + 1.0,)),  # region 0
+    lambda t0: _array((-t0 + 0.0,)),  # region 1
+    lambda t0: _array((0.0*t0 - 1.0,)),  # region 2
+)
+
+# _FB[k] - (candidates, fringe): the regions that can contain x where a leaf's own test fails
+# (see _pick).
+_FB = (
+    ((0,), (1,)),
+    ((2,), (1,)),
+)
+
+
+def _pick(fb, t):
+    """Where a leaf's own test fails: the law of the first region that contains x (the tuple t) among
+    fb = (the leaf's candidates, the regions within reach of its cell) - the only ones that can contain
+    x there; they do not overlap. All NaN when none does; the vectorized search when the second list
+    is None (too long to list).
+    """
+    for regions in fb:
+        if regions is None:
+            return _vectorized(t)
+        for i in regions:
+            if _IN[i](*t):
+                return _U[i](*t)
+    return np.full(N_INPUTS, np.nan)
+
 
 def line(x, *, tol=TOL):
     """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
@@ -163,19 +205,30 @@ def line(x, *, tol=TOL):
         return _vectorized(x, tol=tol)
     if type(x) is list or type(x) is tuple:
         try:
-            t0, = map(float, x)
-        except (TypeError, ValueError):
+            t0, = x
+        except ValueError:
             t0, = _as_theta(x).tolist()
+        if not (type(t0) is float):
+            try:
+                t0, = map(float, x)
+            except (TypeError, ValueError):
+                t0, = _as_theta(x).tolist()
     else:
         t0, = _as_theta(x).tolist()
     if not (-2.000001 <= t0 <= 2.000001):
-        return np.full(N_INPUTS, np.nan)
+        return _NAN.copy()
     if t0 <= -1.0:
-        if -t0 - 2.0 <= TOL:
-            return _array((0.0*t0 + 1.0,))
-        return _vectorized((t0,))
+        if -t0 <= 2.0:
+            u = _empty(1)
+            u[0] = 0.0*t0 + 1.0
+            return u
+        return _pick(_FB[0], (t0,))
     if t0 <= 1.0:
-        return _array((-t0 + 0.0,))
-    if t0 - 2.0 <= TOL:
-        return _array((0.0*t0 - 1.0,))
-    return _vectorized((t0,))
+        u = _empty(1)
+        u[0] = -t0 + 0.0
+        return u
+    if t0 <= 2.0:
+        u = _empty(1)
+        u[0] = 0.0*t0 - 1.0
+        return u
+    return _pick(_FB[1], (t0,))

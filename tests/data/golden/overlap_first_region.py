@@ -147,11 +147,10 @@ def _vectorized(x, *, tol=TOL):
     i = hits[0]
     return _law(i, theta)
 
-# _IN[i](t0, ...) - region i contains x (within TOL), None for regions the tree never tests.
-_IN = (
-    lambda t0, t1: t0 - 0.5 <= TOL and -t0 - 1.0 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL,  # region 0
-    lambda t0, t1: t0 - 1.0 <= TOL and -t0 - 0.5 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL,  # region 1
-)
+# The tree's results: a new array per call (_NAN.copy() is all NaN).
+_empty = np.empty
+_NAN = np.full(N_INPUTS, np.nan)
+_NAN.flags.writeable = False
 
 
 def overlap(x, *, tol=TOL):
@@ -166,15 +165,26 @@ def overlap(x, *, tol=TOL):
         return _vectorized(x, tol=tol)
     if type(x) is list or type(x) is tuple:
         try:
-            t0, t1 = map(float, x)
-        except (TypeError, ValueError):
+            t0, t1 = x
+        except ValueError:
             t0, t1 = _as_theta(x).tolist()
+        if not (type(t0) is type(t1) is float):
+            try:
+                t0, t1 = map(float, x)
+            except (TypeError, ValueError):
+                t0, t1 = _as_theta(x).tolist()
     else:
         t0, t1 = _as_theta(x).tolist()
     if not (-1.000001 <= t0 <= 1.000001 and -1.000001 <= t1 <= 0.8000010000000001):
-        return np.full(N_INPUTS, np.nan)
-    if _IN[0](t0, t1):
-        return _array((t0 + 0.0*t1 + 0.0, 0.0*t0 + t1 + 0.0))
-    if _IN[1](t0, t1):
-        return _array((-t0 + 0.5*t1 + 0.25, 0.0*t0 + 2.0*t1 + 1.0))
-    return _vectorized((t0, t1))
+        return _NAN.copy()
+    if t0 - 0.5 <= TOL and -t0 - 1.0 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL:
+        u = _empty(2)
+        u[0] = t0 + 0.0*t1 + 0.0
+        u[1] = 0.0*t0 + t1 + 0.0
+        return u
+    if t0 - 1.0 <= TOL and -t0 - 0.5 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL:
+        u = _empty(2)
+        u[0] = -t0 + 0.5*t1 + 0.25
+        u[1] = 0.0*t0 + 2.0*t1 + 1.0
+        return u
+    return _NAN.copy()

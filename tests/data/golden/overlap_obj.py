@@ -180,11 +180,10 @@ def _vectorized(x, *, tol=TOL):
         i = hits[int(np.argmin(costs))]
     return _law(i, theta)
 
-# _IN[i](t0, ...) - region i contains x (within TOL), None for regions the tree never tests.
-_IN = (
-    lambda t0, t1: t0 - 0.5 <= TOL and -t0 - 1.0 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL,  # region 0
-    lambda t0, t1: t0 - 1.0 <= TOL and -t0 - 0.5 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL,  # region 1
-)
+# The tree's results: a new array per call (_NAN.copy() is all NaN).
+_empty = np.empty
+_NAN = np.full(N_INPUTS, np.nan)
+_NAN.flags.writeable = False
 
 
 def overlap(x, *, tol=TOL):
@@ -199,27 +198,38 @@ def overlap(x, *, tol=TOL):
         return _vectorized(x, tol=tol)
     if type(x) is list or type(x) is tuple:
         try:
-            t0, t1 = map(float, x)
-        except (TypeError, ValueError):
+            t0, t1 = x
+        except ValueError:
             t0, t1 = _as_theta(x).tolist()
+        if not (type(t0) is type(t1) is float):
+            try:
+                t0, t1 = map(float, x)
+            except (TypeError, ValueError):
+                t0, t1 = _as_theta(x).tolist()
     else:
         t0, t1 = _as_theta(x).tolist()
     if not (-1.000001 <= t0 <= 1.000001 and -1.000001 <= t1 <= 0.8000010000000001):
-        return np.full(N_INPUTS, np.nan)
+        return _NAN.copy()
     k = -1
     c = 0.0
-    if _IN[0](t0, t1):
+    if t0 - 0.5 <= TOL and -t0 - 1.0 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL:
         cn = 0.0*t0 + 0.0*t1 + 0.0 + 1.0*t0*t0 + 1.0*t1*t1
         if k < 0 or cn < c:
             k = 0
             c = cn
-    if _IN[1](t0, t1):
+    if t0 - 1.0 <= TOL and -t0 - 0.5 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL:
         cn = -t0 + 0.0*t1 + 0.0 + 1.0*t0*t0 - 0.125*t0*t1 - 0.125*t1*t0 + 1.0*t1*t1
         if k < 0 or cn < c:
             k = 1
             c = cn
     if k == 0:
-        return _array((t0 + 0.0*t1 + 0.0, 0.0*t0 + t1 + 0.0))
+        u = _empty(2)
+        u[0] = t0 + 0.0*t1 + 0.0
+        u[1] = 0.0*t0 + t1 + 0.0
+        return u
     if k == 1:
-        return _array((-t0 + 0.5*t1 + 0.25, 0.0*t0 + 2.0*t1 + 1.0))
-    return _vectorized((t0, t1))
+        u = _empty(2)
+        u[0] = -t0 + 0.5*t1 + 0.25
+        u[1] = 0.0*t0 + 2.0*t1 + 1.0
+        return u
+    return _NAN.copy()
