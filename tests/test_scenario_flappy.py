@@ -193,6 +193,12 @@ def test_run_summary_and_clipping():
     th = np.array(seen)
     assert (th >= BOX[0]).all() and (th <= BOX[1]).all()
     assert scenario.capabilities.problems == frozenset({"hybrid-linear"})
+    # the frame cap grows with max_pipes, so a 5000-pipe game is not cut short
+    from empc_scenario_flappy import FRAMES_PER_PIPE, MAX_FRAMES
+
+    assert out["max_frames"] == MAX_FRAMES
+    big = scenario.run(None, law, {"games": 1, "seed": 2, "max_pipes": 5000, "max_frames": None, "box": BOX})
+    assert big["max_frames"] == 5000 * FRAMES_PER_PIPE > MAX_FRAMES
 
 
 # ------------------------------------------------------------- the real law
