@@ -394,10 +394,13 @@ def {fn}(x, *, tol=TOL):
     """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
 
     x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
-    1-D or column (p x 1) array. Returns all NaN when no region contains x.
-    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    1-D or column (p x 1) array. Returns all NaN when no region contains x
+    (and for NaN or infinite x). Raises ValueError when x does not hold
+    exactly N_PARAMETERS values.
     """
     theta = _as_theta(x)
+    if not np.isfinite(theta).all():
+        return np.full(N_INPUTS, np.nan)
     for i in range(N_REGIONS):
         lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
         if (_H[lo:hi] @ theta - _h[lo:hi] <= tol).all():
@@ -410,10 +413,13 @@ def {fn}(x, *, tol=TOL):
     """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
 
     x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
-    1-D or column (p x 1) array. Returns all NaN when no region contains x.
-    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    1-D or column (p x 1) array. Returns all NaN when no region contains x
+    (and for NaN or infinite x). Raises ValueError when x does not hold
+    exactly N_PARAMETERS values.
     """
     theta = _as_theta(x)
+    if not np.isfinite(theta).all():
+        return np.full(N_INPUTS, np.nan)
     best, best_cost = -1, 0.0
     for i in range(N_REGIONS):
         lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
@@ -431,10 +437,13 @@ def {fn}(x, *, tol=TOL):
     """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
 
     x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
-    1-D or column (p x 1) array. Returns all NaN when no region contains x.
-    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    1-D or column (p x 1) array. Returns all NaN when no region contains x
+    (and for NaN or infinite x). Raises ValueError when x does not hold
+    exactly N_PARAMETERS values.
     """
     theta = _as_theta(x)
+    if not np.isfinite(theta).all():
+        return np.full(N_INPUTS, np.nan)
     hits = np.flatnonzero(np.logical_and.reduceat(_H @ theta - _h <= tol, _STARTS))
     if hits.size == 0:
         return np.full(N_INPUTS, np.nan)
@@ -447,10 +456,13 @@ def {fn}(x, *, tol=TOL):
     """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
 
     x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
-    1-D or column (p x 1) array. Returns all NaN when no region contains x.
-    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    1-D or column (p x 1) array. Returns all NaN when no region contains x
+    (and for NaN or infinite x). Raises ValueError when x does not hold
+    exactly N_PARAMETERS values.
     """
     theta = _as_theta(x)
+    if not np.isfinite(theta).all():
+        return np.full(N_INPUTS, np.nan)
     hits = np.flatnonzero(np.logical_and.reduceat(_H @ theta - _h <= tol, _STARTS))
     if hits.size == 0:
         return np.full(N_INPUTS, np.nan)

@@ -140,10 +140,13 @@ def _vectorized(x, *, tol=TOL):
     """Return the inputs to apply at parameter x: a new 1-D float64 array (INPUTS order).
 
     x holds the N_PARAMETERS parameter values in PARAMETERS order: a list, tuple,
-    1-D or column (p x 1) array. Returns all NaN when no region contains x.
-    Raises ValueError when x does not hold exactly N_PARAMETERS values.
+    1-D or column (p x 1) array. Returns all NaN when no region contains x
+    (and for NaN or infinite x). Raises ValueError when x does not hold
+    exactly N_PARAMETERS values.
     """
     theta = _as_theta(x)
+    if not np.isfinite(theta).all():
+        return np.full(N_INPUTS, np.nan)
     hits = np.flatnonzero(np.logical_and.reduceat(_H @ theta - _h <= tol, _STARTS))
     if hits.size == 0:
         return np.full(N_INPUTS, np.nan)
