@@ -56,7 +56,10 @@ def info(
         t.add_row("parameters θ", ", ".join(
             f"{p['name']} ∈ [{p['min']:.6g}, {p['max']:.6g}]{' ' + p['unit'] if p['unit'] else ''}" for p in d["parameters"]))
         t.add_row("inputs", ", ".join(d["inputs"]))
-        t.add_row("law", "continuous" if d["continuous"] else "possibly discontinuous (use tiebreak obj)")
+        tiled = d["continuous"] or d.get("stats", {}).get("non_overlapping") or d.get("overlaps_removed")
+        t.add_row("law", "continuous" if d["continuous"] else
+                  ("discontinuous, regions do not overlap (either tiebreak)" if tiled
+                   else "possibly discontinuous (use tiebreak obj)"))
         t.add_row("rows per region", f"min {d['rows_per_region']['min']}, mean {d['rows_per_region']['mean']}, "
                                      f"max {d['rows_per_region']['max']}")
         t.add_row("backend", f"{d['backend']} {d['backend_version']}")
