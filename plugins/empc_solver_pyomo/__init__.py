@@ -23,6 +23,7 @@ mixed-integer QP solver and are not handled here.
 from __future__ import annotations
 
 import importlib.util
+import logging
 import math
 import weakref
 
@@ -68,6 +69,9 @@ class _Model:
     """The pyomo model of one problem (θ mutable) and its big-M data."""
 
     def __init__(self, problem):
+        # pyomo logs an ERROR line before re-raising when an expression's evaluation is interrupted
+        # (Ctrl-C); the exception itself is what empc reports, on one line
+        logging.getLogger("pyomo.core").setLevel(logging.CRITICAL)
         import pyomo.environ as pyo
         from pyomo.contrib.appsi.solvers.highs import Highs
 
