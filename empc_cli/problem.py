@@ -141,6 +141,15 @@ class PWAModel:
         return self.modes[0].C.shape[0]
 
 
+def model_modes(model) -> tuple:
+    """The model as a tuple of :class:`Mode`: a PWA model's modes, or an LTI model as one mode without domain rows."""
+    if isinstance(model, LTIModel):
+        nx, nu = model.n_x, model.n_u
+        return (Mode(model.A, model.B, model.f, model.C, model.D, np.zeros((0, nx)), np.zeros((0, nu)),
+                     np.zeros(0), name="lti"),)
+    return tuple(model.modes)
+
+
 @dataclass(frozen=True)
 class Bounds:
     """``lb ≤ v_k ≤ ub`` for k in ``steps`` (±inf where a side is unbounded)."""

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from empc_cli.errors import BackendError
-from empc_cli.problem import LTIModel, Mode
+from empc_cli.problem import model_modes
 
 TOL = 1e-9
 
@@ -38,14 +38,6 @@ class Choice:
     mode: int
     u: tuple
     name: str
-
-
-def _modes(model):
-    if isinstance(model, LTIModel):
-        nx, nu = model.n_x, model.n_u
-        return (Mode(model.A, model.B, model.f, model.C, model.D, np.zeros((0, nx)), np.zeros((0, nu)),
-                     np.zeros(0), name="lti"),)
-    return tuple(model.modes)
 
 
 def _integral(a) -> bool:
@@ -80,7 +72,7 @@ class Lattice:
         if problem.objective.norm == 2:
             raise BackendError("reach: needs a 1- or ∞-norm cost (objective.norm: 1 or inf)")
         self.norm = problem.objective.norm
-        self.modes = _modes(m)
+        self.modes = model_modes(m)
         maps = problem.theta_maps()
         self.M, self.m0 = (np.asarray(a, float) for a in maps["x0"])
         if not (_integral(self.M) and _integral(self.m0)):
@@ -500,8 +492,6 @@ def _run_dp(lat: Lattice, cache: _Cache, steps, terminal, table: dict):
                     val = val + cache.costs[cid]
                 np.minimum(new[:E], np.where(cache.masks[mid], val, np.inf), out=new[:E])
             Vf = new
-    if lat.N == 0:  # pragma: no cover - the loader requires N ≥ 1
-        raise BackendError("reach: horizon must be at least 1")
     rows = lat.x0_flat
     best = np.full((rows.size, Q), np.inf)
     arg = np.full((rows.size, Q), -1, np.int64)

@@ -27,17 +27,10 @@ import numpy as np
 from empc_cli import __version__
 from empc_cli.arrays import as_vector
 from empc_cli.plugin_api import Capabilities, OnlineResult, Status
-from empc_cli.problem import LTIModel, Mode
+from empc_cli.problem import model_modes
 
 MAX_STATES = 2_000_000
 TOL = 1e-9
-
-
-def _modes(model):
-    if isinstance(model, LTIModel):
-        return (Mode(model.A, model.B, model.f, model.C, model.D, np.zeros((0, model.n_x)),
-                     np.zeros((0, model.n_u)), np.zeros(0), name="lti"),)
-    return tuple(model.modes)
 
 
 def _input_values(problem):
@@ -98,7 +91,7 @@ class LatticeSolver:
         x0 = parts["x0"]
         if np.any(np.abs(x0 - np.round(x0)) > 1e-9):
             return OnlineResult(Status.ERROR, message=f"lattice: x0 = {x0.tolist()} is not integer")
-        modes = _modes(m)
+        modes = model_modes(m)
         cons, obj, N, norm = problem.constraints, problem.objective, int(problem.horizon), problem.objective.norm
         X = np.round(x0)[None, :]
         C = np.zeros(1)

@@ -32,7 +32,7 @@ import numpy as np
 from empc_cli import __version__
 from empc_cli.arrays import as_vector
 from empc_cli.plugin_api import Capabilities, OnlineResult, Status
-from empc_cli.problem import LTIModel, Mode, penalty_value
+from empc_cli.problem import model_modes, penalty_value
 
 FEAS_TOL = 1e-7
 _BIG = 1e7  # refuse big-M constants beyond this: the relaxation would be numerically meaningless
@@ -43,11 +43,7 @@ class UnsupportedProblem(ValueError):
 
 
 def _modes(problem) -> tuple:
-    m = problem.model
-    if isinstance(m, LTIModel):
-        nx, nu = m.n_x, m.n_u
-        return (Mode(m.A, m.B, m.f, m.C, m.D, np.zeros((0, nx)), np.zeros((0, nu)), np.zeros(0), "lti"),)
-    return tuple(m.modes)
+    return model_modes(problem.model)
 
 
 def _interval_affine(M, lo, hi, c):
@@ -109,17 +105,8 @@ class _Model:
                     lo[i], hi[i] = max(lo[i], 0.0), min(hi[i], 1.0)
             u_lo[k], u_hi[k] = lo, hi
         # ---- state intervals by propagation (for big-M)
-        x_lo, x_hi = [None] * (N + 1), [None] * (N + 1)
-        x_lo[0], x_hi[0] = _interval_affine(maps["x0"][0], lbt, ubt, maps["x0"][1])
-        for k in range(N):
-            los, his = [], []
-            for md in modes:
-                lo, hi = _interval_affine(np.hstack([md.A, md.B]), np.r_[x_lo[k], u_lo[k]], np.r_[x_hi[k], u_hi[k]], md.f)
-                los.append(lo)
-                his.append(hi)
-            lo, hi = np.min(los, axis=0), np.max(his, axis=0)
-            slo, shi = _bounds_at(cons.states, k + 1, nx)
-            x_lo[k + 1], x_hi[k + 1] = np.maximum(lo, slo), np.minimum(hi, shi)
+        x_lo, x_hi, _ = _propagate(modes, cons, *_interval_affine(maps["x0"][0], lbt, ubt, maps["x0"][1]),
+                                   u_lo, u_hi, N)
 
         def domain(kind, i):
             if kind == "binary":
@@ -243,40 +230,51 @@ class _Model:
 _cache: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
+def _propagate(modes, cons, lo, hi, u_lo, u_hi, N, prune=False):
+    """Intervals of x_0..x_N reachable from x_0 ∈ [lo, hi] (each step: the modes' images, then the state bounds).
+
+    Returns ``(x_lo, x_hi, possible)``. With ``prune`` only modes whose domain
+    the interval box can meet are followed, ``possible[k]`` marks them, and
+    the result is None when at some step no mode can apply or the interval
+    is empty (then the problem is infeasible); without it every mode counts.
+    """
+    x_lo, x_hi, possible = [lo], [hi], []
+    for k in range(N):
+        box_lo, box_hi = np.r_[x_lo[k], u_lo[k]], np.r_[x_hi[k], u_hi[k]]
+        ok = np.ones(len(modes), bool)
+        los, his = [], []
+        for j, md in enumerate(modes):
+            G = np.hstack([md.Ex, md.Eu])
+            if prune and G.shape[0]:
+                rlo, _ = _interval_affine(G, box_lo, box_hi, np.zeros(G.shape[0]))
+                if np.any(rlo > np.asarray(md.e, float) + 1e-9):
+                    ok[j] = False
+                    continue
+            wl, wh = _interval_affine(np.hstack([md.A, md.B]), box_lo, box_hi, md.f)
+            los.append(wl)
+            his.append(wh)
+        if not ok.any():
+            return None
+        possible.append(ok)
+        slo, shi = _bounds_at(cons.states, k + 1, len(lo))
+        x_lo.append(np.maximum(np.min(los, axis=0), slo))
+        x_hi.append(np.minimum(np.max(his, axis=0), shi))
+        if prune and np.any(x_lo[-1] > x_hi[-1] + 1e-9):
+            return None
+    return x_lo, x_hi, possible
+
+
 def _possible_modes(problem, mod, theta):
-    """Per step k, which modes' domains the states reachable from this θ can meet (interval propagation).
+    """Per step k, which modes' domains the states reachable from this θ can meet (:func:`_propagate`).
 
     The big-M model is built once for the whole θ box; at a given θ many
     modes are out of reach (a clock state, for instance, is known exactly),
     and fixing their indicators to 0 shrinks the MILP. Returns None when at
     some step no mode can apply (the problem is infeasible at θ).
     """
-    cons = problem.constraints
     x0 = problem.split_theta(theta)["x0"]
-    lo, hi = x0.copy(), x0.copy()
-    out = []
-    for k in range(mod.N):
-        box_lo, box_hi = np.r_[lo, mod.u_lo[k]], np.r_[hi, mod.u_hi[k]]
-        ok = np.zeros(len(mod.modes), bool)
-        los, his = [], []
-        for j, md in enumerate(mod.modes):
-            G = np.hstack([md.Ex, md.Eu])
-            if G.shape[0]:
-                rlo, _ = _interval_affine(G, box_lo, box_hi, np.zeros(G.shape[0]))
-                if np.any(rlo > np.asarray(md.e, float) + 1e-9):
-                    continue
-            ok[j] = True
-            wl, wh = _interval_affine(np.hstack([md.A, md.B]), box_lo, box_hi, md.f)
-            los.append(wl)
-            his.append(wh)
-        if not ok.any():
-            return None
-        out.append(ok)
-        slo, shi = _bounds_at(cons.states, k + 1, mod.nx)
-        lo, hi = np.maximum(np.min(los, axis=0), slo), np.minimum(np.max(his, axis=0), shi)
-        if np.any(lo > hi + 1e-9):
-            return None
-    return out
+    res = _propagate(mod.modes, problem.constraints, x0.copy(), x0.copy(), mod.u_lo, mod.u_hi, mod.N, prune=True)
+    return None if res is None else res[2]
 
 
 def _model(problem) -> _Model:
