@@ -62,13 +62,33 @@ further instead while a split helps. A cell that still has several laws
 leaf: its candidates, tested like the sequential search.
 
 **NaN exactly where the other searches give NaN.** The root check rejects θ
-outside the regions' bounding box (grown by ``reach``; NaN and inf too). A
+outside the regions' bounding box (grown by ``reach``; NaN and inf too; θ
+within the larger box of the regions grown by tol goes to the exact search). A
 cell without core candidates is a NaN leaf, or a ``vec`` leaf when its fringe
 is not empty. Where a leaf's own test fails (a guard row, or no candidate
 contains θ), its ``fallback`` lists the regions that can contain θ there —
 its candidates and its fringe (up to ``FALLBACK_MAX``; else the vectorized
 search after the candidates); they are tested with the tiebreak, all NaN when
 none contains θ.
+
+**Identical to the sequential search, facets included.** Containment is
+``H_i θ − h_i ≤ tol`` row by row, so near a vertex whose rows are
+ill-conditioned a region grown by tol reaches much further than tol: every
+region's reach is measured (how far its vertices move when each row is
+relaxed by tol) and the fringe is taken by it. A law leaf also lists its
+**rivals**: fringe regions of another law that may contain θ of the cell
+within tol and win the tiebreak there (``first-region``: a lower index than
+one of its candidates; ``obj``: not costlier on the whole cell). For each
+rival the part of the region grown by tol that lies in the cell is computed
+by clipping (none: no rival), and a few cheap necessary conditions for θ to
+lie in it are chosen by how many points of the cell (and around that part)
+they reject per unit of cost - a coordinate bound, the value of a guard plane
+the leaf computes anyway, or one row of the rival. θ that passes them and the
+rival's own test goes to the exact search. Where a leaf's own test fails, the
+fallback regions are tested as the sequential search tests them. Laws equal
+within ``LAW_RTOL`` are one: the exporters write each law class's first law in
+every search (:func:`law_representatives`), so the same choice gives the same
+bits.
 
 **Split choice.** The pool is the candidates' facets (unit normals,
 de-duplicated, only those cutting the cell; at most ``POOL`` evenly spaced),
@@ -175,6 +195,11 @@ class Leaf:
     guard: tuple = ()         # covered law leaf: ((a, b), ...) outer facets a'θ ≤ b (as emitted) θ must satisfy
     fallback: tuple = ()      # (candidates, fringe): where the leaf's test fails, the regions that may contain θ;
                               # fringe None: too many (the vectorized search after the candidates); (): not listed
+    rivals: tuple = ()        # law leaf: ((j, row, box), ...) regions of other laws that may contain θ in the cell
+                              # within tol and win the tiebreak there; row: the one of j's rows that best separates
+                              # it from the cell (-1: none); box: ((axis, lo, hi), ...) j grown by tol lies in
+                              # lo <= θ_axis <= hi (None: no bound), the most selective axis first. θ in one of them
+                              # goes to the exact search.
 
 
 @dataclass
@@ -186,6 +211,9 @@ class Tree:
     lo: np.ndarray            # root check box
     hi: np.ndarray
     reach: float
+    tol: float = 0.0          # the containment tolerance it was built for
+    outer_lo: np.ndarray = None   # θ in this box but outside [lo, hi] may lie in a region grown by tol
+    outer_hi: np.ndarray = None   # (the exact search decides); None: the same as [lo, hi]
     outside_nan: bool = True  # False: θ outside [lo, hi] may lie in an unbounded region (vectorized search there)
     stats: dict = field(default_factory=dict)
     continuous: bool = False  # the regions do not overlap (a fallback list may stop at its first containing region)
@@ -459,6 +487,23 @@ def _law_classes(F, g, lb, ub):
     return ids
 
 
+def law_representatives(partition) -> np.ndarray:
+    """Per region, the region whose law (F, g) stands for its own: the first region of its law class (laws
+    equal within ``LAW_RTOL`` of the size of u over the parameter box). Every search of an exporter writes
+    these laws, so a tree that names laws, not regions, returns the same numbers."""
+    R = partition.regions
+    if not R:
+        return np.zeros(0, np.int64)
+    F = np.array([np.asarray(r.F, float) for r in R])
+    g = np.array([np.asarray(r.g, float) for r in R])
+    lb, ub = np.asarray(partition.theta_lb, float), np.asarray(partition.theta_ub, float)
+    if not (np.all(np.isfinite(lb)) and np.all(np.isfinite(ub))):
+        return np.arange(len(R), dtype=np.int64)      # no size of u to compare with (and no tree)
+    ids = _law_classes(F, g, lb, ub)
+    first = {}
+    return np.array([first.setdefault(int(c), i) for i, c in enumerate(ids)], np.int64)
+
+
 def _xlogx(c):
     c = np.asarray(c, float)
     return np.where(c > 0, c * np.log2(np.maximum(c, 1e-300)), 0.0)
@@ -530,6 +575,9 @@ class _Builder:
         # region; outside it the function uses the vectorized search (so nothing is lost there).
         span = np.maximum(ub - lb, scale)
         wlo, whi = lb - span, ub + span
+        self.wlo, self.whi = wlo, whi
+        self.grown = {}                 # region -> vertices (and incidence) of the region grown by tol, or None
+        self.cell_planes = []           # the path's half-spaces a'θ ≤ b down to the cell being grown
         self.unbounded = np.zeros(M, bool)
         self.V, self.inc, self.degenerate = [None] * M, [None] * M, np.zeros(M, bool)
         pending = []
@@ -563,6 +611,10 @@ class _Builder:
             else:
                 self.V[i], self.inc[i] = res
         good = [i for i in range(M) if not self.degenerate[i] and not self.unbounded[i]]
+        # per region, how far it may contain θ within tol (H θ ≤ h + tol): at an ill-conditioned vertex, or for
+        # rows of small norm, further than reach (which stays the scale of numerical slivers)
+        self.rreach = np.full(M, self.reach)
+        self.rreach[good] = np.maximum(self.reach, 2.0 * self._inflation(good))
         self.degen_box = {}
         for i in np.flatnonzero(self.degenerate):
             box = self._grown_box(int(i), None if R[i].point is None else np.asarray(R[i].point, float))
@@ -580,6 +632,9 @@ class _Builder:
         if not np.all(blo <= bhi):
             raise TreeUnavailable("every region is lower-dimensional or empty")
         self.lo, self.hi = blo - self.reach, bhi + self.reach
+        # regions grown by tol beyond that box (ill-conditioned vertices): θ between the two boxes goes to the
+        # exact search
+        self.outer_lo, self.outer_hi = blo - self.rreach.max(), bhi + self.rreach.max()
         for i in pending:
             Hb, hb = self._rows_for_vertices(i)
             res = _vertices(Hb, hb, None, self.eps_v, scale)
@@ -641,6 +696,34 @@ class _Builder:
         # fringe tests, vectorized: stacked vertices (regions with vertices) and boxes (the others)
         self.pair_thick = {}
         self._samples(P)
+
+    def _inflation(self, regions):
+        """Per region, how far a vertex moves when every row is relaxed by tol (raw units): solved at each
+        vertex from its active rows (least squares where more than p are active)."""
+        out = np.zeros(len(regions))
+        if self.tol <= 0:
+            return out
+        p = self.p
+        for n, i in enumerate(regions):
+            far = 0.0
+            V, inc = self.V[i], self.inc[i]
+            m = len(self.h[i])
+            act = inc[:, :m] > 0
+            shift = self.tol / np.linalg.norm(self.H[i], axis=1)            # per row, in unit-row terms
+            simple = act.sum(1) == p
+            if simple.any():
+                rows = np.nonzero(act[simple])[1].reshape(-1, p)
+                A = self.Hn[i][rows]                                          # (k, p, p)
+                ok = np.abs(np.linalg.det(A)) > 1e-12
+                if ok.any():
+                    d = np.linalg.solve(A[ok], shift[rows[ok]][..., None])[..., 0]
+                    far = max(far, float(np.sqrt((d * d).sum(1)).max()))
+            for k in np.flatnonzero(~simple & (act.sum(1) > p)):
+                r = np.flatnonzero(act[k])
+                d = np.linalg.lstsq(self.Hn[i][r], shift[r], rcond=None)[0]
+                far = max(far, float(np.linalg.norm(d)))
+            out[n] = far
+        return out
 
     @staticmethod
     def _plane_cost(nnz):
@@ -937,6 +1020,8 @@ class _Builder:
         pts = np.arange(SAMPLES)
         while True:
             self.planes, self.nodes, self.leaves = [], [], []
+            self.cell_planes = []
+            self.near_cache = [{}]
             self.depth = 0
             self.proofs = [0, 0]
             try:
@@ -945,7 +1030,8 @@ class _Builder:
             except _Overlapping:
                 self.continuous = False     # the flag claims a partition; the regions overlap: treat as such
         return Tree(planes=self.planes, nodes=self.nodes, leaves=self.leaves, root=self.root, lo=self.lo,
-                    hi=self.hi, reach=self.reach, outside_nan=not bool(self.unbounded.any()),
+                    hi=self.hi, reach=self.reach, tol=self.tol, outside_nan=not bool(self.unbounded.any()),
+                    outer_lo=self.outer_lo, outer_hi=self.outer_hi,
                     continuous=self.continuous, row_order=self._row_order(),
                     stats={"nodes": len(self.nodes), "leaves": len(self.leaves), "depth": self.depth,
                            "laws": int(len(np.unique(self.law))), "planes": len(self.planes),
@@ -958,7 +1044,12 @@ class _Builder:
         self._check_work()
         self.depth = max(self.depth, depth)
         cellV = cell[0]
+        before = core
         core, cov = self._dominate(core, cellV)
+        if self.continuous and len(core) < len(before):
+            # the thin regions a covering one displaced may still contain θ within tol near the cell's boundary
+            kept = set(core)
+            fringe = sorted(set(fringe) | {i for i in before if i not in kept})
         if not core:
             return self._leaf(Leaf("vec", fallback=self._fallback((), fringe)) if fringe else Leaf("nan"))
         laws = {int(self.law[i]) for i in core}
@@ -968,7 +1059,9 @@ class _Builder:
         if len(laws) == 1:
             if cov.any():
                 self.proofs[0] += 1
-                return self._leaf(Leaf("law", region=core[int(np.flatnonzero(cov)[0])], covered=True))
+                a = core[int(np.flatnonzero(cov)[0])]
+                return self._leaf(Leaf("law", region=a, covered=True, fallback=self._fallback(core, fringe),
+                                       rivals=self._rivals(core, fringe, cellV, pts, cover=a)))
             order = self._by_size(core, clipped)          # largest pieces first
             P = None
             if guard is not None:
@@ -985,11 +1078,12 @@ class _Builder:
                         return self._node(core, clipped, fringe, cell, pts, depth, a, b, smin, smax, path,
                                           guard=[(outer, parts[0]), (outer, parts[1])])
                 self.proofs[0] += 1
+                gplanes = tuple(self._emit(a, b) for _k, a, b in outer)
                 return self._leaf(Leaf("law", region=order[0], checks=("cands", tuple((i, ()) for i in order)),
-                                       covered=True, guard=tuple(self._emit(a, b) for _k, a, b in outer),
-                                       fallback=self._fallback(order, fringe)))
+                                       covered=True, guard=gplanes, fallback=self._fallback(order, fringe),
+                                       rivals=self._rivals(order, fringe, cellV, pts, guard=gplanes)))
             leaf = Leaf("law", region=order[0], checks=("cands", tuple(zip(order, self._residuals(order, cellV)))),
-                        fallback=self._fallback(order, fringe))
+                        fallback=self._fallback(order, fringe), rivals=self._rivals(order, fringe, cellV, pts))
             if rare:
                 self.proofs[1] += 1
                 return self._leaf(leaf)
@@ -1023,6 +1117,229 @@ class _Builder:
                 size = self.inc[i][:, :m].sum(0)
                 out.append(tuple(int(r) for r in np.lexsort((np.arange(m), -size))))
         return out
+
+    def _rivals(self, lcands, fringe, cellV, pts, cover=None, guard=()):
+        """The law leaf's rivals: regions of the fringe with another law than its candidates ``lcands`` that may
+        contain θ of the cell within tol and may win the tiebreak there (``first-region``: a lower index than
+        some candidate; ``obj``: not costlier on the whole cell than the covering candidate ``cover``).
+
+        ((j, tests), ...): necessary conditions for θ of the cell to lie in j grown by tol, cheapest and most
+        selective first (sampled in the cell and around j's part of it), each ("t", axis, lo, hi)
+        (lo ≤ θ_axis ≤ hi, None: no bound), ("g", k, c) (the value of guard plane k ≥ c) or ("r", row) (j's
+        row within tol); the exact containment test of j follows them."""
+        law = int(self.law[lcands[0]])
+        ext = np.array(sorted(set(int(i) for i in fringe) - set(int(i) for i in lcands)), np.int64)
+        if len(ext):
+            ext = ext[self.law[ext] != law]
+        if len(ext) and not self.obj:
+            ext = ext[ext < max(lcands)]
+        if not len(ext):
+            return ()
+        if self.obj and cover is not None:
+            J = self._cost_at(cellV, np.r_[cover, ext])
+            ej = 1e-12 * (1.0 + np.abs(J).max())
+            same = np.all(self.gamma[ext] == self.gamma[cover], axis=(1, 2))
+            ext = ext[~(same & ((J[:, 1:] - J[:, [0]]).min(0) > ej))]
+            if not len(ext):
+                return ()
+        raw, offs, lens = self._rows_max(cellV, ext, raw=True, lowest=True)
+        unit, _o, _l = self._rows_max(cellV, ext, raw=False, lowest=True)
+        margin = 1e-6 * self.tol + 1e-12 * self.scale
+        pad = 1e-9 * self.scale
+        clo, chi = cellV.min(0), cellV.max(0)
+        if self.M > LARGE:
+            return self._rivals_large(ext, raw, unit, offs, lens, clo, chi, margin, pad)
+        Xc = self._cell_points(cellV, pts)
+        rng = np.random.default_rng(len(self.leaves) + 7919)        # seeded by the leaf: deterministic
+        # the planes whose values the code has at hand: the guard's (keeping the values of the path's node
+        # planes too costs every θ that passes them more than it saves)
+        planes = [("g", k, 1, np.asarray(ga, float)) for k, (ga, _gb) in enumerate(guard)]
+        PV = np.array([pl[3] for pl in planes]).reshape(-1, self.p)
+        out = []
+        for n, j in enumerate(ext.tolist()):
+            o, m = int(offs[n]), int(lens[n])
+            if m and raw[o:o + m].max() > self.tol + margin:
+                continue                         # a row of j is violated beyond tol on the whole cell
+            near = self._near_part(j)
+            if near is False:
+                continue                         # j grown by tol misses the cell
+            cands = []                           # (cost, pass mask over X, test)
+            X = Xc
+            VN = None
+            if near is not None:
+                VN, lo, hi = near
+                lo, hi = np.maximum(lo - pad, clo), np.minimum(hi + pad, chi)
+                if np.any(lo > hi):
+                    continue                     # ... or the cell's bounding box
+                X = np.vstack([Xc, self._in_cell(self._near_points(VN, rng), clo, chi)])  # and around j's part
+                for ax in range(self.p):
+                    tlo = float(lo[ax]) if lo[ax] > clo[ax] else None
+                    thi = float(hi[ax]) if hi[ax] < chi[ax] else None
+                    if tlo is None and thi is None:
+                        continue
+                    ok = np.ones(len(X), bool)
+                    if tlo is not None:
+                        ok &= X[:, ax] >= tlo
+                    if thi is not None:
+                        ok &= X[:, ax] <= thi
+                    cands.append((1.5 if tlo is not None and thi is not None else 1.0, ok, ("t", ax, tlo, thi)))
+                if planes:
+                    vals = VN @ PV.T
+                    Xp = X @ PV.T
+                    for k, pl in enumerate(planes):
+                        if pl[2] > 0:
+                            c = float(vals[:, k].min() - pad)
+                            ok = Xp[:, k] >= c
+                        else:
+                            c = float(vals[:, k].max() + pad)
+                            ok = Xp[:, k] <= c
+                        cands.append((1.0, ok, ("g", pl[1], c)))
+            if m:
+                if VN is None:
+                    X = Xc
+                r = int(np.argmax(unit[o:o + m]))
+                H, h = self.H[j][r], self.h[j][r]
+                ok = X @ H - h <= self.tol + margin
+                cands.append((1.0 + np.count_nonzero(H), ok, ("r", r)))
+            out.append((j, self._order_tests(cands, len(X))))
+        return tuple(out)
+
+    def _rivals_large(self, ext, raw, unit, offs, lens, clo, chi, margin, pad):
+        """:meth:`_rivals` for large partitions, without clipping or sampling: each rival's box grown by its
+        reach, cut by the cell's box, most selective axis first, then its row nearest to separating."""
+        width = np.maximum(chi - clo, 1e-300)
+        out = []
+        for n, j in enumerate(ext.tolist()):
+            o, m = int(offs[n]), int(lens[n])
+            if m and raw[o:o + m].max() > self.tol + margin:
+                continue
+            if self.V[j] is not None:
+                jlo, jhi = self.blo[j] - self.rreach[j] - pad, self.bhi[j] + self.rreach[j] + pad
+            elif j in self.degen_box:
+                jlo, jhi = self.degen_box[j][0] - self.rreach[j], self.degen_box[j][1] + self.rreach[j]
+            else:
+                jlo, jhi = np.full(self.p, -np.inf), np.full(self.p, np.inf)
+            keep = (np.minimum(chi, jhi) - np.maximum(clo, jlo)) / width
+            if np.any(keep < 0):
+                continue
+            tests = []
+            for ax in np.argsort(keep, kind="stable")[:2].tolist():
+                tlo = float(jlo[ax]) if jlo[ax] > clo[ax] else None
+                thi = float(jhi[ax]) if jhi[ax] < chi[ax] else None
+                if tlo is not None or thi is not None:
+                    tests.append(("t", ax, tlo, thi))
+            if m:
+                tests.append(("r", int(np.argmax(unit[o:o + m]))))
+            out.append((j, tuple(tests)))
+        return tuple(out)
+
+    @staticmethod
+    def _order_tests(cands, n, most=3):
+        """Greedy: up to ``most`` tests, each the cheapest per point it rejects among those still passing
+        (``cands``: (cost, pass mask over n points, test)); stop when no point is left or none is rejected."""
+        if not cands:
+            return ()
+        cost = np.array([c for c, _ok, _t in cands])
+        masks = np.array([ok for _c, ok, _t in cands], np.float32)           # (k, n)
+        alive = np.ones(n, np.float32)
+        tests, used = [], np.zeros(len(cands), bool)
+        while len(tests) < most:
+            na = float(alive.sum())
+            if na <= 0:
+                break
+            passed = masks @ alive
+            score = np.where(used, np.inf, cost / (1.0 - passed / na + 1e-3))
+            k = int(np.argmin(score))
+            if used[k] or (tests and passed[k] >= na):
+                break                           # no point rejected: not worth its cost
+            tests.append(cands[k][2])
+            used[k] = True
+            alive *= masks[k]
+        return tuple(tests)
+
+    def _near_points(self, VN, rng, n=64):
+        """Points around a polytope with vertices VN (convex combinations moved by about its size)."""
+        w = rng.random((n, len(VN))) ** 3
+        w /= w.sum(1, keepdims=True)
+        ext = VN.max(0) - VN.min(0) + 1e-12 * self.scale
+        return w @ VN + rng.normal(size=(n, self.p)) * ext
+
+    def _in_cell(self, X, clo, chi):
+        """The points of X in the cell (its path's half-spaces and its bounding box)."""
+        keep = np.all((X >= clo) & (X <= chi), axis=1)
+        for a, b in self.cell_planes:
+            keep &= X @ a <= b
+        return X[keep]
+
+    def _cell_points(self, cellV, pts, n=64):
+        """Points of the cell to rank rival tests by: its sampled points and random convex combinations of its
+        vertices (seeded by the cell, so the tree is deterministic)."""
+        rng = np.random.default_rng(len(self.leaves))
+        w = rng.random((n, len(cellV))) ** 3
+        w /= w.sum(1, keepdims=True)
+        return np.vstack([self.X[pts], w @ cellV])
+
+    def _grown_vertices(self, j):
+        """Vertices and incidence of region j grown by tol ({H θ ≤ h + tol}), cached; None when they are not
+        available (unbounded or lower-dimensional regions)."""
+        if j in self.grown:
+            return self.grown[j]
+        out = None
+        if self.V[j] is not None and not self.unbounded[j] and self.tol > 0:
+            pt = self.V[j].mean(0)
+            Hn = self.Hn[j]
+            hn = self.hn[j] + self.tol / np.linalg.norm(self.H[j], axis=1)
+            res = _box_vertices(Hn, hn, pt, self.eps_v, self.scale, self.wlo, self.whi)
+            if res is False:
+                res = _vertices(Hn, hn, pt, self.eps_v, self.scale)
+            out = res if res else None
+        self.grown[j] = out
+        return out
+
+    def _near_part(self, j):
+        """(V, lo, hi): vertices of region j grown by tol, cut by the path's general half-spaces (each moved out by
+        a margin), and the box of its part of the cell; False when that is empty; None when the grown region's
+        vertices are not available."""
+        cache = self.near_cache                 # cache[d]: region -> its grown part cut by the first d planes
+        # (axis-aligned planes only bound its box: cheaper than clipping, and all a box needs)
+        d = len(self.cell_planes)
+        while d > 0 and j not in cache[d]:
+            d -= 1
+        if d == 0:
+            g = self._grown_vertices(j)
+            if g is None:
+                return None
+            cache[0][j] = g
+        part = cache[d][j]
+        if part is not False and len(part) == 2:
+            part = (part[0], part[1], np.full(self.p, -np.inf), np.full(self.p, np.inf))
+        margin = 1e-9 * self.scale
+        for k in range(d, len(self.cell_planes)):
+            if part is not False:
+                V, inc, lo, hi = part
+                a, b = self.cell_planes[k]
+                nz = np.flatnonzero(a)
+                if len(nz) == 1:
+                    ax = int(nz[0])
+                    if a[ax] > 0:
+                        hi = hi.copy()
+                        hi[ax] = min(hi[ax], (b + margin) / a[ax])
+                    else:
+                        lo = lo.copy()
+                        lo[ax] = max(lo[ax], (b + margin) / a[ax])
+                    part = False if lo[ax] > hi[ax] else (V, inc, lo, hi)
+                else:
+                    s = V @ a - b - margin
+                    if s.max() > 0:
+                        self.clips += 1
+                        left, _right = _clip2(V, inc, s, 0.0, self.p)
+                        part = False if left is None else (left[0], left[1], lo, hi)
+            cache[k + 1][j] = part
+        if part is False:
+            return False
+        V, _inc, lo, hi = part
+        lo, hi = np.maximum(V.min(0), lo), np.minimum(V.max(0), hi)
+        return False if np.any(lo > hi) else (V, lo, hi)
 
     def _list_leaf(self, core, clipped, fringe, cellV):
         return self._leaf(Leaf("list", cands=tuple(zip(core, self._residuals(core, cellV))),
@@ -1065,8 +1382,9 @@ class _Builder:
                 left, right = ((V, inc), (V, inc)) if guard is not None else self._cut(V, inc, V @ a - b)
             else:
                 left, right = ((V, inc), None) if hi_s <= self.eps_v else (None, (V, inc))
-            for side, part, inside, near in ((1, left, lo_s < -self.eps_core, lo_s <= self.reach),
-                                             (2, right, hi_s > self.eps_core, -hi_s <= self.reach)):
+            rr = self.rreach[i]
+            for side, part, inside, near in ((1, left, lo_s < -self.eps_core, lo_s <= rr),
+                                             (2, right, hi_s > self.eps_core, -hi_s <= rr)):
                 if inside and part is not None:
                     kids[side][0].append(i)
                     kids[side][1][i] = part
@@ -1085,8 +1403,14 @@ class _Builder:
                 child = self._leaf(Leaf("vec", fallback=self._fallback(self._by_size(new_core, new_clip), new_fringe))
                                    if (new_core or new_fringe) else Leaf("nan"))
             else:
-                child = self._grow(new_core, new_clip, new_fringe, ccell, pts[sel], depth + 1, path,
-                                   None if guard is None else guard[side - 1])
+                self.cell_planes.append((a, b) if side == 1 else (-a, -b))
+                self.near_cache.append({})
+                try:
+                    child = self._grow(new_core, new_clip, new_fringe, ccell, pts[sel], depth + 1, path,
+                                       None if guard is None else guard[side - 1])
+                finally:
+                    self.cell_planes.pop()
+                    self.near_cache.pop()
             self.nodes[node][side] = child
         return node
 
@@ -1106,7 +1430,8 @@ class _Builder:
             lo, hi = self.degen_box[int(fr[n])]
             smin[n] = np.sum(np.where(a > 0, a * lo, a * hi)) - b
             smax[n] = np.sum(np.where(a > 0, a * hi, a * lo)) - b
-        return fr[smin <= self.reach].tolist(), fr[-smax <= self.reach].tolist()
+        rr = self.rreach[fr]
+        return fr[smin <= rr].tolist(), fr[-smax <= rr].tolist()
 
     @staticmethod
     def _emit(a, b):

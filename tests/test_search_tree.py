@@ -1,14 +1,11 @@
 """``--search tree``: the binary search tree of the python exporter against the other searches.
 
-Contract, at every sampled θ (random, on facets, just outside facets, outside
-the box, NaN/inf):
-
-* the NaN pattern of ``tree`` equals that of ``vectorized`` and ``sequential``;
-* ``sequential`` and ``vectorized`` return identical arrays;
-* ``tree`` returns the vectorized array, up to the law tolerance (laws equal
-  within ``LAW_RTOL`` of the size of u are one law at the leaves), except
-  within 10·tol of a region boundary or at a cost near-tie, where it returns
-  the law of some region containing θ within tol.
+Contract: at every sampled θ (random, on facets, within and beyond the
+tolerance of facets, at the tolerance exactly, outside the box, NaN/inf) the
+three searches return identical arrays - the same NaN pattern and the same
+bits. The tree names laws, not regions, and every search writes a law class's
+first law, so equal choices give equal bits; within the tolerance of a facet
+between different laws the tree hands θ to the exact search.
 """
 
 from __future__ import annotations
@@ -77,6 +74,8 @@ def points(P, n, seed):
         on = c + (b - a @ c) * a / (a @ a)
         for step in (0.0, 0.5 * TOL, 2 * TOL, 20 * TOL, 1e-6):
             facet.append(on + step * a / np.linalg.norm(a))
+        for step in (TOL, TOL * (1 - 1e-9), TOL * (1 + 1e-9)):     # the tolerance itself (raw row units)
+            facet.append(on + step * a / (a @ a))
     pts.append(np.array(facet).reshape(-1, lb.size))
     pts.append(lb + span * np.array([[-0.5] * lb.size, [1.5] * lb.size]))
     special = np.tile((lb + ub) / 2, (4, 1))
@@ -87,43 +86,27 @@ def points(P, n, seed):
 
 
 def check(P, tiebreak, mods, X):
-    """The contract at every θ of X (``mods`` without ``sequential``: that search is not compared)."""
+    """The contract at every θ of X (``mods`` without ``sequential``: the vectorized search is the reference).
+    Returns the number of θ where a law applies and the number within 10·tol of a boundary among them."""
     vec, tree = (getattr(mods[s][0], P.name) for s in ("vectorized", "tree"))
     seq = getattr(mods["sequential"][0], P.name) if "sequential" in mods else vec
-    scale = law_scale(P)
-    atol = 2 * LAW_RTOL * scale
-    exact = close = boundary = 0
+    inside = near = 0
     for x in X:
         xl = x.tolist()
         a, b, c = seq(xl), vec(xl), tree(xl)
         assert c.dtype == np.float64 and c.shape == (P.n_u,)
         if not np.all(np.isfinite(x)):
-            # the root check: NaN for NaN/inf θ (the matrix searches may give ±inf or a law on inf)
-            assert np.isnan(c).all()
-            exact += 1
+            assert np.isnan(c).all() and np.isnan(a).all()
             continue
         np.testing.assert_array_equal(a, b)
-        assert np.array_equal(np.isnan(b), np.isnan(c)), f"NaN pattern differs at {xl}: vectorized {b}, tree {c}"
-        if np.isnan(b).all() or np.array_equal(b, c):
-            exact += 1
-            continue
-        idx = P.containing(x, 10 * TOL)
-        margins = [float(np.max(P.regions[i].H @ x - P.regions[i].h)) for i in idx]
-        near = len(idx) > 1 or any(m > -10 * TOL for m in margins)
-        if tiebreak == "obj" and len(idx) > 1:
-            costs = np.array([P.regions[i].cost(x) for i in idx])
-            near = near or np.sum(costs <= costs.min() + 1e-9 * (1 + abs(costs.min()))) > 1
-        if np.allclose(b, c, rtol=0, atol=atol):
-            close += 1
-            continue
-        assert near, f"tree {c} differs from vectorized {b} at {xl}, far from any boundary"
-        laws = [P.regions[i].law(x) for i in P.containing(x, TOL)]
-        assert any(np.allclose(u, c, rtol=0, atol=atol) for u in laws), \
-            f"tree {c} at {xl} is the law of no region containing it (vectorized {b})"
-        boundary += 1
-    print(f"{P.name}/{tiebreak}: {len(X)} θ: {exact} identical, {close} within the law tolerance, "
-          f"{boundary} boundary picks")
-    return exact, close, boundary
+        assert np.array_equal(a, c, equal_nan=True), f"tree {c} differs from sequential {a} at {xl}"
+        if not np.isnan(a).all():
+            inside += 1
+            idx = P.containing(x, 10 * TOL)
+            near += len(idx) > 1 or any(float(np.max(P.regions[i].H @ x - P.regions[i].h, initial=-np.inf)) > -10 * TOL
+                                        for i in idx)
+    print(f"{P.name}/{tiebreak}: {len(X)} θ identical, {inside} with a law, {near} of them near a boundary")
+    return inside, near
 
 
 # ------------------------------------------------------------ partitions
@@ -285,8 +268,8 @@ def test_drone(solved, drone_mods):
     assert mod.SEARCH == "tree"
     print(f"drone tree export: {seconds:.1f} s; {[l.strip() for l in mod.__doc__.splitlines() if 'nodes' in l]}")
     assert seconds < 60
-    exact, close, boundary = check(P, "obj", drone_mods, points(P, 1500, seed=1))
-    assert boundary <= 0.05 * (exact + close + boundary)
+    inside, near = check(P, "obj", drone_mods, points(P, 1500, seed=1))
+    assert inside > 1000 and near > 500             # the sample exercises the facets
 
 
 def test_drone_xn(solved_xn, tmp_path):
@@ -302,8 +285,8 @@ def test_drone_xn(solved_xn, tmp_path):
     print(f"drone_xN tree export: {seconds:.1f} s; {note}")
     assert seconds < 60 and "straight-line code" in mod.__doc__
     assert int(note[0].split()[0]) <= TREE_INLINE_NODES
-    exact, close, boundary = check(P, "obj", mods, points(P, 300, seed=12))
-    assert boundary <= 0.05 * (exact + close + boundary)
+    inside, near = check(P, "obj", mods, points(P, 300, seed=12))
+    assert inside > 200 and near > 100
 
 
 @pytest.mark.parametrize("gap", [0.0, 1e-6], ids=["holes", "holes-and-gap"])

@@ -14,12 +14,13 @@ containing regions are found: ``sequential`` loops over the regions as in the
 paper; ``vectorized`` evaluates every region's inequalities in one matrix
 product (the same result); ``tree`` (the default) walks a binary search tree
 over hyperplanes built at export (:mod:`.tree`): straight-line scalar code for
-≤ 6 parameters and ≤ 4000 nodes, node tables otherwise. Its leaves name laws
-(laws equal within 1e-9 of the size of u are one), so its u may differ by that
-much, and within the tolerance of a boundary it may pick another containing
-region; its NaN pattern is the vectorized search's (where a leaf's own test
-fails, θ goes to ``_pick`` over the regions that can contain it there, or to the
-vectorized search). θ given as a list or tuple of floats is used as it is;
+≤ 6 parameters and ≤ 4000 nodes, node tables otherwise. All three return the
+same bits at every θ, facets included: laws equal within 1e-9 of the size of u
+are one law, written as the first region's in every search; a tree leaf hands θ
+to the vectorized search where a region of another law may contain it within
+the tolerance and win the tiebreak; where a leaf's own test fails, ``_pick``
+tests the regions that can contain θ there as the sequential search does.
+θ given as a list or tuple of floats is used as it is;
 other numbers are converted with ``float`` (as before), anything else goes
 through ``_as_theta`` (the documented ValueError). When the tree cannot be built the module uses
 ``vectorized`` and its docstring says why. Every strategy evaluates the chosen
@@ -60,6 +61,7 @@ import numpy as np
 from empc_cli import __version__ as EMPC_GENERATOR_VERSION
 from empc_cli.errors import PluginError
 from empc_cli.partition import region_arrays
+from empc_cli.searchtree import law_representatives
 
 TIEBREAKS = ("first-region", "obj")
 
@@ -87,10 +89,12 @@ RESERVED = frozenset({
     # private data and helpers
     "_H", "_h", "_OFFSETS", "_STARTS", "_F", "_G", "_GAMMA", "_ALPHA", "_BETA",
     "_SHAPE_ERROR", "_as_theta", "_law", "_FL", "_GL", "_array", "_vectorized",
-    "_IN", "_U", "_FB", "_pick", "_empty", "_NAN",
+    "_IN", "_NEAR", "_TOL_IN", "_TOL_NEAR", "_FB", "_pick", "_empty", "_NAN",
     "_TREE_A", "_TREE_B", "_TREE_L", "_TREE_R", "_TREE_LEAF", "_TREE_LISTS", "_TREE_ROOT", "_TREE_LO", "_TREE_HI",
+    "_TREE_OUTER_LO", "_TREE_OUTER_HI",
     # builtins used by the generated code
     "ValueError", "TypeError", "int", "str", "range", "float", "map", "type", "list", "tuple", "zip", "len",
+    "all", "sorted",
 })
 
 _WIDTH = 96
@@ -327,13 +331,38 @@ def {fn}(x, *, tol=TOL):
     if r == -1:
         return np.full(N_INPUTS, np.nan)
     if r <= -3:
-        r, cands = _TREE_LISTS[-3 - r]
-        for i in cands:
-            lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
-            if (_H[lo:hi] @ theta - _h[lo:hi] <= TOL).all():
-                return _law(i if r < 0 else r, theta)
+        r, cands, rivals, fb = _TREE_LISTS[-3 - r]
+        if r >= 0:
+            inside = not cands
+            for i in cands:
+                if (_H[_OFFSETS[i]:_OFFSETS[i + 1]] @ theta - _h[_OFFSETS[i]:_OFFSETS[i + 1]] <= TOL).all():
+                    inside = True
+                    break
+            if inside:
+                for j, axis, lo, hi in rivals:
+                    if lo <= t[axis] <= hi and (
+                            _H[_OFFSETS[j]:_OFFSETS[j + 1]] @ theta - _h[_OFFSETS[j]:_OFFSETS[j + 1]] <= TOL).all():
+                        return _vectorized(theta)
+                return _law(r, theta)
+        if fb is not None:
+            hits = []
+            for i in fb:
+                if (_H[_OFFSETS[i]:_OFFSETS[i + 1]] @ theta - _h[_OFFSETS[i]:_OFFSETS[i + 1]] <= TOL).all():
+                    hits.append(i)@EARLY@
+            if not hits:
+                return np.full(N_INPUTS, np.nan)
+            i = hits[0]@COSTS@
+            return _law(i, theta)
     return _vectorized(theta)
 '''
+
+
+def _rivals(rivals) -> str:
+    return "(" + "".join(f"({j},{a},{_num(lo)},{_num(hi)})," for j, a, lo, hi in rivals) + ")"
+
+
+def _ints(values) -> str:
+    return "(" + ",".join(map(str, values)) + ("," if len(values) == 1 else "") + ")"
 
 
 def _tuple(name, values, fmt) -> str:
@@ -363,6 +392,10 @@ def _tree_parts(partition, options, fn):
         box = " and ".join(f"{_num(t.lo[j])} <= t{j} <= {_num(t.hi[j])}" for j in range(p))
         body, helpers = _tree.render_inline(t, partition, options.tiebreak, fn)
         outside = "return _NAN.copy()" if t.outside_nan else "return _vectorized(x)"
+        if t.outside_nan and t.outer_lo is not None and not (np.array_equal(t.outer_lo, t.lo)
+                                                             and np.array_equal(t.outer_hi, t.hi)):
+            outer = " and ".join(f"{_num(t.outer_lo[j])} <= t{j} <= {_num(t.outer_hi[j])}" for j in range(p))
+            outside = f"if {outer}:\n            return _vectorized(x)\n        return _NAN.copy()"
         floats = " is ".join(f"type(t{j})" for j in range(p)) + " is float"
         text = _TREE_INLINE.format(fn=fn, targets=targets, floats=floats, box=box,
                                    outside=outside).replace("@BODY@", "\n".join(body))
@@ -382,12 +415,27 @@ def _tree_parts(partition, options, fn):
         _tuple("_TREE_L", d["L"], str),
         _tuple("_TREE_R", d["R"], str),
         _tuple("_TREE_LEAF", d["LEAF"], str),
-        "# _TREE_LISTS[k] = (r, candidates): leaf -3 - k, the first candidate containing x gives region r's law",
-        "# (r = -1: its own), none, the vectorized search.",
-        _tuple("_TREE_LISTS", d["LISTS"], lambda e: f"({e[0]},({','.join(map(str, e[1]))},))"),
+        "# _TREE_LISTS[k] = (r, candidates, rivals, fallback): leaf -3 - k. When r >= 0 and a candidate contains x",
+        "# (no candidates: the cell lies in them) and no rival (j, axis, lo, hi) - another law that may win there,",
+        "# only where lo <= x[axis] <= hi - does, region r's law - when a rival does, the vectorized search.",
+        "# Else the tiebreak among the fallback regions (partition order, the only ones that can contain x",
+        "# there) that contain x, or the vectorized search for None.",
+        _tuple("_TREE_LISTS", d["LISTS"],
+               lambda e: f"({e[0]},{_ints(e[1])},{_rivals(e[2])},{'None' if e[3] is None else _ints(e[3])})"),
     ]
     outside = "np.full(N_INPUTS, np.nan)" if t.outside_nan else "_vectorized(theta)"
-    return "tree", note, data, _TREE_TABLE.format(fn=fn, outside=outside)
+    if t.outside_nan and t.outer_lo is not None and not (np.array_equal(t.outer_lo, t.lo)
+                                                         and np.array_equal(t.outer_hi, t.hi)):
+        data += ["# Between _TREE_LO/_TREE_HI and this box x may lie in a region grown by TOL: the vectorized search.",
+                 _tuple("_TREE_OUTER_LO", t.outer_lo, _num), _tuple("_TREE_OUTER_HI", t.outer_hi, _num)]
+        outside = ("_vectorized(theta) if all(_TREE_OUTER_LO[j] <= t[j] <= _TREE_OUTER_HI[j] "
+                   "for j in range(N_PARAMETERS)) else np.full(N_INPUTS, np.nan)")
+    text = _TREE_TABLE.format(fn=fn, outside=outside)
+    early = "\n                    break" if options.tiebreak != "obj" else ""
+    costs = ("\n            if len(hits) > 1:"
+             "\n                costs = [theta @ _GAMMA[j] @ theta + _ALPHA[j] @ theta + _BETA[j] for j in hits]"
+             "\n                i = hits[int(np.argmin(costs))]") if options.tiebreak == "obj" else ""
+    return "tree", note, data, text.replace("@EARLY@", early).replace("@COSTS@", costs)
 
 _FUNCTION_SEQ_FIRST = '''
 def {fn}(x, *, tol=TOL):
@@ -523,6 +571,7 @@ def render(partition, options) -> str:
     p, nu = len(names), len(inputs)
     data = region_arrays(partition, "python exporter")
     M = len(data)
+    rep = law_representatives(partition).tolist()
     obj = options.tiebreak == "obj"
     extra = getattr(options, "extra", None) or {}
     search = extra.get("search") or DEFAULT_SEARCH
@@ -582,9 +631,10 @@ def render(partition, options) -> str:
         _array("_OFFSETS", [_wrapped([str(o) for o in offsets], "    ")], (M + 1,), dtype="np.intp"),
         "_STARTS = _OFFSETS[:-1]",
         "",
-        "# Region i's law: u = _F[i] @ x + _G[i].",
-        _per_region("_F", [d[2] for d in data], (M, nu, p)),
-        _per_region("_G", [d[3] for d in data], (M, nu)),
+        "# Region i's law: u = _F[i] @ x + _G[i]. Laws equal within 1e-9 of the size of u over the parameter",
+        "# box are written as the first such region's, in every search.",
+        _per_region("_F", [data[k][2] for k in rep], (M, nu, p)),
+        _per_region("_G", [data[k][3] for k in rep], (M, nu)),
     ]
     if obj:
         parts += [

@@ -7,20 +7,24 @@ Leaves, in the straight-line code:
 
 * ``nan`` — all NaN (``_NAN.copy()``);
 * ``law`` — covered (its candidates cover the cell): the law, after the
-  leaf's outer facets (``guard``, compared exactly: ``a'x <= b``) when it has
-  any; not covered: the law when one candidate's remaining rows hold (within
-  TOL);
-* ``list`` — overlapping regions: the sequential search over its candidates
-  (their remaining rows); regions that do not overlap: no test of its own;
-* ``vec`` — no test of its own;
+  leaf's outer facets (``guard``, compared exactly: ``a'x <= b``, their values
+  kept in locals where a rival test reads them) when it has any; not covered:
+  the law when one candidate's remaining rows hold within ``_TOL_IN``; in both
+  cases first the leaf's rivals: x that passes a rival's cheap tests and
+  ``_NEAR`` goes to the vectorized search;
+* ``list`` and ``vec`` — no test of its own;
 
-and where a leaf's own test fails, ``_pick`` over the leaf's ``fallback``
-(its candidates, then its fringe: the only regions that can contain x there)
-applies the tiebreak among those containing x — the first one when regions do
-not overlap — all NaN when none does; or, when the fringe is too long to
-list, the vectorized search. A law is written into ``_empty(nu)`` entry by
-entry for a few inputs (``_array`` beyond); either sums each entry left to
-right as ``_law`` does.
+and where a leaf's own test fails, ``_pick`` over the leaf's fallback regions
+(its candidates and its fringe, in partition order: the only regions that can
+contain x there) applies the tiebreak among those containing x, tested with the
+sequential search's own float operations after the cheap ``_NEAR`` filter
+(the first one for ``first-region``), all NaN when none does; or, when the
+fringe is too long to list, the vectorized search. ``_TOL_IN`` and
+``_TOL_NEAR`` are TOL less and more a bound on the rounding of a row's value:
+a decision made with them agrees with the sequential search's however its
+sums are rounded. A law (its class's first, as every search writes it) goes
+into ``_empty(nu)`` entry by entry for a few inputs (``_array`` beyond);
+either sums each entry left to right as ``_law`` does.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ import math
 
 import numpy as np
 
-from empc_cli.searchtree import LAW_RTOL, Leaf, Tree, TreeUnavailable, build
+from empc_cli.searchtree import LAW_RTOL, Leaf, Tree, TreeUnavailable, build, law_representatives
 
 __all__ = ["LAW_RTOL", "Leaf", "Tree", "TreeUnavailable", "build", "render_inline", "table_data"]
 
@@ -100,52 +104,62 @@ def _cost_expr(gamma, alpha, beta) -> str:
     return text
 
 
-def _contain(H, h, rows) -> str:
-    return " and ".join(f"{_lin(H[r], -h[r], skip_zero=True)} <= TOL" for r in rows) or "True"
+def _contain(H, h, rows, bound="_TOL_IN") -> str:
+    return " and ".join(f"{_lin(H[r], -h[r], skip_zero=True)} <= {bound}" for r in rows) or "True"
 
 
-def _plane(a, b) -> str:
-    return f"{_lin(a, skip_zero=True)} <= {_f(b)}"
+def _plane(a, b, name=None) -> str:
+    """``a'x <= b``; with ``name``, the value a'x is kept in that local (``(name := a'x) <= b``)."""
+    if name is None:
+        return f"{_lin(a, skip_zero=True)} <= {_f(b)}"
+    return f"({name} := {_lin(a, skip_zero=True)}) <= {_f(b)}"
 
 
-_PICK_FIRST = '''
+_PICK = """
 def _pick(fb, t):
-    """Where a leaf's own test fails: the law of the first region that contains x (the tuple t) among
-    fb = (the leaf's candidates, the regions within reach of its cell) - the only ones that can contain
-    x there; they do not overlap. All NaN when none does; the vectorized search when the second list
-    is None (too long to list).
-    """
-    for regions in fb:
-        if regions is None:
-            return _vectorized(t)
-        for i in regions:
-            if _IN[i](*t):
-                return _U[i](*t)
-    return np.full(N_INPUTS, np.nan)
-'''
+    \"\"\"The exact search where a leaf's own test fails: of the regions fb (partition order) - the only ones
+    that can contain x (the tuple t) there - those that contain x as the sequential search decides it (the
+    same float operations), and the tiebreak among them as the sequential search applies it. All NaN when
+    none does.
+    \"\"\"
+    theta = None
+    hits = []
+    for i in fb:@EARLY@
+        if _NEAR[i](*t):
+            if theta is None:
+                theta = _array(t, dtype=np.float64)
+            lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
+            if (_H[lo:hi] @ theta - _h[lo:hi] <= TOL).all():
+                hits.append(i)
+    if not hits:
+        return _NAN.copy()
+    i = hits[0]@COSTS@
+    return _law(i, theta)
+"""
 
-_PICK_TIEBREAK = '''
-def _pick(fb, t):
-    """Where a leaf's own test fails: the tiebreak among the regions that contain x (the tuple t) in
-    fb = (the leaf's candidates, the regions within reach of its cell) - the only ones that can contain
-    x there - the candidates first, each list in partition order. All NaN when none does; the
-    vectorized search when the second list is None (too long to list).
-    """
-    for regions in fb:
-        if regions is None:
-            return _vectorized(t)
-        hits = [i for i in regions if _IN[i](*t)]
+_EARLY = """
         if hits:
-            theta = _array(t, dtype=np.float64)
-            i = hits[0]@COSTS@
-            return _law(i, theta)
-    return np.full(N_INPUTS, np.nan)
-'''
+            break"""
 
-_COSTS = '''
-            if len(hits) > 1:
-                costs = [theta @ _GAMMA[j] @ theta + _ALPHA[j] @ theta + _BETA[j] for j in hits]
-                i = hits[int(np.argmin(costs))]'''
+_COSTS = """
+    if len(hits) > 1:
+        costs = [theta @ _GAMMA[j] @ theta + _ALPHA[j] @ theta + _BETA[j] for j in hits]
+        i = hits[int(np.argmin(costs))]"""
+
+
+def tolerances(partition, tree: Tree):
+    """(tight, near): tol minus and plus a bound on the rounding of one row's value ``H_i θ − h_i`` at any θ of
+    the tree's box, however it is summed. A row that holds within ``tight`` holds within tol for the
+    sequential search too; one that fails ``near`` fails it there."""
+    tmax = np.maximum(np.abs(tree.lo), np.abs(tree.hi))
+    tmax = np.where(np.isfinite(tmax), tmax, 0.0)       # a trivial tree tests no row
+    mag = 0.0
+    for r in partition.regions:
+        H, h = np.asarray(r.H, float), np.asarray(r.h, float)
+        if len(h):
+            mag = max(mag, float(np.max(np.abs(H) @ tmax + np.abs(h))))
+    margin = 1e-12 * (1.0 + mag)
+    return tree.tol - margin, tree.tol + margin
 
 
 def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> list:
@@ -156,68 +170,70 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
     targs = "(" + ", ".join(f"t{j}" for j in range(p)) + ("," if p == 1 else "") + ")"
     nan = "return _NAN.copy()"
     targs_call = ", ".join(f"t{j}" for j in range(p))
-    used = set()
+    near_used, in_used = set(), set()
     lists = {}
     obj = tiebreak == "obj"
-    continuous = bool(getattr(tree, "continuous", False))
+    rep = law_representatives(partition)
 
     def rows_of(i):
         return np.asarray(R[i].H, float), np.asarray(R[i].h, float)
 
     def law(i, ind):
-        return _law_return(np.asarray(R[i].F, float), np.asarray(R[i].g, float), ind)
+        k = int(rep[i])
+        return _law_return(np.asarray(R[k].F, float), np.asarray(R[k].g, float), ind)
 
-    def fallback(lf: Leaf, tested=False):
-        """The return where the leaf's own test fails (``tested``: it tested its candidates already)."""
+    def fallback(lf: Leaf):
+        """The return where the leaf's own test fails."""
         if not lf.fallback:
             return f"return _vectorized({targs})"
         core, rest = lf.fallback
-        if tested:
-            core = ()
-            if rest == ():
-                return nan
-        used.update(core)
-        used.update(rest or ())
-        k = lists.setdefault((tuple(core), None if rest is None else tuple(rest)), len(lists))
+        if rest is None:
+            return f"return _vectorized({targs})"        # too many regions may contain x there
+        regions = tuple(sorted(set(int(i) for i in core) | set(int(i) for i in rest)))
+        if not regions:
+            return nan
+        near_used.update(regions)
+        k = lists.setdefault(regions, len(lists))
         return f"return _pick(_FB[{k}], {targs})"
 
-    def list_leaf(lf: Leaf, ind):
-        """Overlapping regions: the sequential search over the candidates (their remaining rows), then _pick."""
-        L = []
-        if not obj:
-            for i, rows_i in lf.cands:
-                H, h = rows_of(i)
-                L.append(f"{ind}if {_contain(H, h, rows_i)}:")
-                L += law(i, ind + "    ")
-            return L + [ind + fallback(lf, tested=True)]
-        L.append(f"{ind}k = -1")
-        L.append(f"{ind}c = 0.0")
-        for n, (i, rows_i) in enumerate(lf.cands):
-            r = R[i]
-            H, h = rows_of(i)
-            L.append(f"{ind}if {_contain(H, h, rows_i)}:")
-            L.append(f"{ind}    cn = {_cost_expr(np.asarray(r.gamma, float), np.asarray(r.alpha, float), r.beta)}")
-            L.append(f"{ind}    if k < 0 or cn < c:")
-            L.append(f"{ind}        k = {n}")
-            L.append(f"{ind}        c = cn")
-        for n, (i, _rows) in enumerate(lf.cands):
-            L.append(f"{ind}if k == {n}:")
-            L += law(i, ind + "    ")
-        return L + [ind + fallback(lf, tested=True)]
+    def rivals(lf: Leaf, ind):
+        """Lines that send x to the exact search when a rival of the leaf's law may contain it."""
+        if not lf.rivals:
+            return []
+        tests = []
+        for j, conds in lf.rivals:
+            parts = []
+            for t in conds:
+                if t[0] == "t":
+                    _k, a, lo, hi = t
+                    if lo is not None and hi is not None:
+                        parts.append(f"{_f(lo)} <= t{a} <= {_f(hi)}")
+                    elif lo is not None:
+                        parts.append(f"t{a} >= {_f(lo)}")
+                    else:
+                        parts.append(f"t{a} <= {_f(hi)}")
+                elif t[0] == "g":
+                    parts.append(f"g{t[1]} >= {_f(t[2])}")
+                else:
+                    H, h = rows_of(j)
+                    parts.append(f"{_lin(H[t[1]], -h[t[1]], skip_zero=True)} <= _TOL_NEAR")
+            near_used.add(j)
+            parts.append(f"_NEAR[{j}]({targs_call})")
+            tests.append(" and ".join(parts))
+        cond = " or ".join(f"({t})" for t in tests) if len(tests) > 1 else tests[0]
+        return [f"{ind}if {cond}:", f"{ind}    return _vectorized({targs})"]
 
     def leaf(lf: Leaf, ind):
         if lf.kind == "nan":
             return [ind + nan]
-        if lf.kind == "vec" or (lf.kind == "list" and continuous):
+        if lf.kind in ("vec", "list"):
             return [ind + fallback(lf)]
-        if lf.kind == "list":
-            return list_leaf(lf, ind)
         # law leaf
         if lf.covered and not lf.guard:
-            return law(lf.region, ind)
-        tested = not lf.covered
+            return rivals(lf, ind) + law(lf.region, ind)
         if lf.covered:
-            cond = " and ".join(_plane(a, b) for a, b in lf.guard)
+            named = {t[1] for _j, conds in lf.rivals for t in conds if t[0] == "g"}
+            cond = " and ".join(_plane(a, b, f"g{k}" if k in named else None) for k, (a, b) in enumerate(lf.guard))
         else:
             cands = lf.checks[1] if lf.checks else ((lf.region, tuple(range(len(R[lf.region].h)))),)
             total, tests = 0, []
@@ -227,10 +243,11 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
                     H, h = rows_of(i)
                     tests.append(_contain(H, h, rows_i))
                 else:
-                    used.add(i)
+                    in_used.add(i)
                     tests.append(f"_IN[{i}]({targs_call})")
             cond = " or ".join(f"({t})" for t in tests) if len(tests) > 1 else tests[0]
-        return [f"{ind}if {cond}:"] + law(lf.region, ind + "    ") + [ind + fallback(lf, tested)]
+        body = rivals(lf, ind + "    ") + law(lf.region, ind + "    ")
+        return [f"{ind}if {cond}:"] + body + [ind + fallback(lf)]
 
     def emit(c, ind):
         if c < 0:
@@ -240,55 +257,57 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
         return [f"{ind}if {_plane(a, b)}:"] + emit(left, ind + "    ") + emit(right, ind)
 
     body = emit(tree.root, indent)
+    tight, near = tolerances(partition, tree)
     helpers = ["# The tree's results: a new array per call (_NAN.copy() is all NaN).",
                "_empty = np.empty",
                "_NAN = np.full(N_INPUTS, np.nan)",
                "_NAN.flags.writeable = False",
+               "# TOL less and more a bound on the rounding of a row's value at any x of the tree's box: a row",
+               "# within _TOL_IN holds within TOL for the sequential search, one beyond _TOL_NEAR fails it.",
+               f"_TOL_IN = {_f(tight)}",
+               f"_TOL_NEAR = {_f(near)}",
                ""]
-    if used:
-        helpers += ["# _IN[i](t0, ...) - region i contains x (within TOL), None for regions the tree never tests.",
-                   "_IN = ("]
+    for name, used, bound, what in (("_IN", in_used, "_TOL_IN", "holds within _TOL_IN (so within TOL for the"
+                                     " sequential search)"),
+                                    ("_NEAR", near_used, "_TOL_NEAR", "may hold within TOL (it does within"
+                                     " _TOL_NEAR)")):
+        if not used:
+            continue
+        helpers += [f"# {name}[i](t0, ...) - every row of region i {what}, None for regions the tree never tests.",
+                    f"{name} = ("]
         for i in range(len(R)):
             if i in used:
                 H, h = rows_of(i)
                 order = tree.row_order[i] if len(getattr(tree, "row_order", ())) > i else range(len(h))
-                helpers.append(f"    lambda {targs_call}: {_contain(H, h, order)},  # region {i}")
+                helpers.append(f"    lambda {targs_call}: {_contain(H, h, order, bound)},  # region {i}")
             else:
                 helpers.append(f"    None,  # region {i}")
-        helpers.append(")")
-        if lists and continuous:
-            helpers += ["", "# _U[i](t0, ...) - region i's law at x (as _law computes it), for the regions",
-                        "# _pick tests.",
-                        "_U = ("]
-            for i in range(len(R)):
-                if i in used:
-                    F, g = np.asarray(R[i].F, float), np.asarray(R[i].g, float)
-                    helpers.append(f"    lambda {targs_call}: {_law_expr(F, g)},  # region {i}")
-                else:
-                    helpers.append(f"    None,  # region {i}")
-            helpers.append(")")
-    if lists:
-        helpers += ["", "# _FB[k] - (candidates, fringe): the regions that can contain x where a leaf's own test fails",
-                    "# (see _pick).", "_FB = ("]
-        def tup(regs):
-            if regs is None:
-                return "None"
-            return "(" + ", ".join(str(int(i)) for i in regs) + ("," if len(regs) == 1 else "") + ")"
-
-        for core, rest in sorted(lists, key=lists.get):
-            helpers.append(f"    ({tup(core)}, {tup(rest)}),")
         helpers += [")", ""]
-        if continuous:
-            helpers.append(_PICK_FIRST)
-        else:
-            helpers.append(_PICK_TIEBREAK.replace("@COSTS@", _COSTS if tiebreak == "obj" else ""))
+    if lists:
+        helpers += ["# _FB[k] - the regions that can contain x where a leaf's own test fails, in partition order",
+                    "# (see _pick).", "_FB = ("]
+        for regions in sorted(lists, key=lists.get):
+            helpers.append("    (" + ", ".join(map(str, regions)) + ("," if len(regions) == 1 else "") + "),")
+        helpers += [")", ""]
+        helpers.append(_PICK.replace("@COSTS@", _COSTS if obj else "").replace("@EARLY@", "" if obj else _EARLY))
     return body, helpers
 
 
+def _table_rival(j, tests):
+    """(j, axis, lo, hi): rival j and the first of its box tests (lo <= x[axis] <= hi; ±inf: no bound)."""
+    for t in tests:
+        if t[0] == "t":
+            _k, ax, lo, hi = t
+            return (int(j), int(ax), -math.inf if lo is None else float(lo), math.inf if hi is None else float(hi))
+    return (int(j), 0, -math.inf, math.inf)
+
+
 def table_data(tree: Tree, partition) -> dict:
-    """Flat node tables for large trees: planes, children (leaf ``-c-1``) and, per leaf, a region, -1 (NaN),
-    -2 (vectorized) or -3 - k: entry k of ``LISTS``, (law region or -1, candidates) - the first candidate
-    that contains x gives the law region's law (-1: its own), none the vectorized search."""
+    """Flat node tables for large trees: planes, children (leaf ``-c-1``) and, per leaf, a region (its law, no
+    test), -1 (NaN), -2 (the vectorized search) or -3 - k: entry k of ``LISTS``, (law region, candidates,
+    rivals, fallback) - when the law region is not -1 and a candidate contains x (or there are none: the cell
+    lies in the law's regions) and no rival does, the law region's law; when a rival does, the vectorized
+    search; else the exact search over the fallback regions (None: the vectorized search)."""
     A, B, Lc, Rc = [], [], [], []
     for k, left, right in tree.nodes:
         a, b = tree.planes[k]
@@ -297,7 +316,7 @@ def table_data(tree: Tree, partition) -> dict:
         Lc.append(int(left))
         Rc.append(int(right))
     leaf, lists, index = [], [], {}
-    continuous = bool(getattr(tree, "continuous", False))
+    rep = law_representatives(partition)
 
     def listed(entry):
         if entry not in index:
@@ -305,16 +324,25 @@ def table_data(tree: Tree, partition) -> dict:
             lists.append(entry)
         return -3 - index[entry]
 
+    def fallback(lf):
+        if not lf.fallback or lf.fallback[1] is None:
+            return None
+        core, rest = lf.fallback
+        return tuple(sorted(set(int(i) for i in core) | set(int(i) for i in rest)))
+
     for lf in tree.leaves:
         if lf.kind == "nan":
             leaf.append(-1)
-        elif lf.kind == "law" and lf.covered and not lf.guard:
-            leaf.append(int(lf.region))
         elif lf.kind == "law":
-            cands = tuple(int(i) for i, _rows in lf.checks[1]) if lf.checks else (int(lf.region),)
-            leaf.append(listed((int(lf.region), cands)))
-        elif lf.kind == "list" and continuous:
-            leaf.append(listed((-1, tuple(int(i) for i, _rows in lf.cands))))
+            r = int(rep[lf.region])
+            riv = tuple(_table_rival(j, tests) for j, tests in lf.rivals)
+            if lf.covered and not lf.guard and not riv:
+                leaf.append(r)
+                continue
+            cands = () if lf.covered and not lf.guard else (
+                tuple(int(i) for i, _rows in lf.checks[1]) if lf.checks else (int(lf.region),))
+            leaf.append(listed((r, cands, riv, fallback(lf))))
         else:
-            leaf.append(-2)
+            fb = fallback(lf)
+            leaf.append(-2 if fb is None else (-1 if not fb else listed((-1, (), (), fb))))
     return {"A": A, "B": B, "L": Lc, "R": Rc, "LEAF": leaf, "LISTS": lists, "ROOT": int(tree.root)}

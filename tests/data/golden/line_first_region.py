@@ -80,7 +80,8 @@ _OFFSETS = np.array([
 _OFFSETS.flags.writeable = False
 _STARTS = _OFFSETS[:-1]
 
-# Region i's law: u = _F[i] @ x + _G[i].
+# Region i's law: u = _F[i] @ x + _G[i]. Laws equal within 1e-9 of the size of u over the parameter
+# box are written as the first such region's, in every search.
 _F = np.array([
     # region 0
     [
@@ -157,43 +158,47 @@ def _vectorized(x, *, tol=TOL):
 _empty = np.empty
 _NAN = np.full(N_INPUTS, np.nan)
 _NAN.flags.writeable = False
+# TOL less and more a bound on the rounding of a row's value at any x of the tree's box: a row
+# within _TOL_IN holds within TOL for the sequential search, one beyond _TOL_NEAR fails it.
+_TOL_IN = 9.994999999000001e-09
+_TOL_NEAR = 1.0005000001e-08
 
-# _IN[i](t0, ...) - region i contains x (within TOL), None for regions the tree never tests.
-_IN = (
-    lambda t0: t0 + 1.0 <= TOL and -t0 - 2.0 <= TOL,  # region 0
-    lambda t0: t0 - 1.0 <= TOL and -t0 - 1.0 <= TOL,  # region 1
-    lambda t0: t0 - 2.0 <= TOL and -t0 + 1.0 <= TOL,  # region 2
+# _NEAR[i](t0, ...) - every row of region i may hold within TOL (it does within _TOL_NEAR), None for regions the tree never tests.
+_NEAR = (
+    lambda t0: t0 + 1.0 <= _TOL_NEAR and -t0 - 2.0 <= _TOL_NEAR,  # region 0
+    lambda t0: t0 - 1.0 <= _TOL_NEAR and -t0 - 1.0 <= _TOL_NEAR,  # region 1
+    lambda t0: t0 - 2.0 <= _TOL_NEAR and -t0 + 1.0 <= _TOL_NEAR,  # region 2
 )
 
-# _U[i](t0, ...) - region i's law at x (as _law computes it), for the regions
-# _pick tests.
-_U = (
-    lambda t0: _array((0.0*t0 + 1.0,)),  # region 0
-    lambda t0: _array((-t0 + 0.0,)),  # region 1
-    lambda t0: _array((0.0*t0 - 1.0,)),  # region 2
-)
-
-# _FB[k] - (candidates, fringe): the regions that can contain x where a leaf's own test fails
+# _FB[k] - the regions that can contain x where a leaf's own test fails, in partition order
 # (see _pick).
 _FB = (
-    ((0,), (1,)),
-    ((2,), (1,)),
+    (0, 1),
+    (1, 2),
 )
 
 
 def _pick(fb, t):
-    """Where a leaf's own test fails: the law of the first region that contains x (the tuple t) among
-    fb = (the leaf's candidates, the regions within reach of its cell) - the only ones that can contain
-    x there; they do not overlap. All NaN when none does; the vectorized search when the second list
-    is None (too long to list).
+    """The exact search where a leaf's own test fails: of the regions fb (partition order) - the only ones
+    that can contain x (the tuple t) there - those that contain x as the sequential search decides it (the
+    same float operations), and the tiebreak among them as the sequential search applies it. All NaN when
+    none does.
     """
-    for regions in fb:
-        if regions is None:
-            return _vectorized(t)
-        for i in regions:
-            if _IN[i](*t):
-                return _U[i](*t)
-    return np.full(N_INPUTS, np.nan)
+    theta = None
+    hits = []
+    for i in fb:
+        if hits:
+            break
+        if _NEAR[i](*t):
+            if theta is None:
+                theta = _array(t, dtype=np.float64)
+            lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
+            if (_H[lo:hi] @ theta - _h[lo:hi] <= TOL).all():
+                hits.append(i)
+    if not hits:
+        return _NAN.copy()
+    i = hits[0]
+    return _law(i, theta)
 
 
 def line(x, *, tol=TOL):
@@ -227,10 +232,14 @@ def line(x, *, tol=TOL):
             return u
         return _pick(_FB[0], (t0,))
     if t0 <= 1.0:
+        if t0 <= -0.9999999879999999 and _NEAR[0](t0):
+            return _vectorized((t0,))
         u = _empty(1)
         u[0] = -t0 + 0.0
         return u
     if t0 <= 2.0:
+        if t0 <= 1.0000000119999999 and _NEAR[1](t0):
+            return _vectorized((t0,))
         u = _empty(1)
         u[0] = 0.0*t0 - 1.0
         return u

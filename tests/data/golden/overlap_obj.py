@@ -82,7 +82,8 @@ _OFFSETS = np.array([
 _OFFSETS.flags.writeable = False
 _STARTS = _OFFSETS[:-1]
 
-# Region i's law: u = _F[i] @ x + _G[i].
+# Region i's law: u = _F[i] @ x + _G[i]. Laws equal within 1e-9 of the size of u over the parameter
+# box are written as the first such region's, in every search.
 _F = np.array([
     # region 0
     [
@@ -187,6 +188,46 @@ def _vectorized(x, *, tol=TOL):
 _empty = np.empty
 _NAN = np.full(N_INPUTS, np.nan)
 _NAN.flags.writeable = False
+# TOL less and more a bound on the rounding of a row's value at any x of the tree's box: a row
+# within _TOL_IN holds within TOL for the sequential search, one beyond _TOL_NEAR fails it.
+_TOL_IN = 9.996999999e-09
+_TOL_NEAR = 1.0003000001e-08
+
+# _NEAR[i](t0, ...) - every row of region i may hold within TOL (it does within _TOL_NEAR), None for regions the tree never tests.
+_NEAR = (
+    lambda t0, t1: t0 - 0.5 <= _TOL_NEAR and -t0 - 1.0 <= _TOL_NEAR and t1 - 0.8 <= _TOL_NEAR and -t1 - 1.0 <= _TOL_NEAR,  # region 0
+    lambda t0, t1: t0 - 1.0 <= _TOL_NEAR and -t0 - 0.5 <= _TOL_NEAR and t1 - 0.8 <= _TOL_NEAR and -t1 - 1.0 <= _TOL_NEAR,  # region 1
+)
+
+# _FB[k] - the regions that can contain x where a leaf's own test fails, in partition order
+# (see _pick).
+_FB = (
+    (0, 1),
+)
+
+
+def _pick(fb, t):
+    """The exact search where a leaf's own test fails: of the regions fb (partition order) - the only ones
+    that can contain x (the tuple t) there - those that contain x as the sequential search decides it (the
+    same float operations), and the tiebreak among them as the sequential search applies it. All NaN when
+    none does.
+    """
+    theta = None
+    hits = []
+    for i in fb:
+        if _NEAR[i](*t):
+            if theta is None:
+                theta = _array(t, dtype=np.float64)
+            lo, hi = _OFFSETS[i], _OFFSETS[i + 1]
+            if (_H[lo:hi] @ theta - _h[lo:hi] <= TOL).all():
+                hits.append(i)
+    if not hits:
+        return _NAN.copy()
+    i = hits[0]
+    if len(hits) > 1:
+        costs = [theta @ _GAMMA[j] @ theta + _ALPHA[j] @ theta + _BETA[j] for j in hits]
+        i = hits[int(np.argmin(costs))]
+    return _law(i, theta)
 
 
 def overlap(x, *, tol=TOL):
@@ -213,26 +254,4 @@ def overlap(x, *, tol=TOL):
         t0, t1 = _as_theta(x).tolist()
     if not (-1.000001 <= t0 <= 1.000001 and -1.000001 <= t1 <= 0.8000010000000001):
         return _NAN.copy()
-    k = -1
-    c = 0.0
-    if t0 - 0.5 <= TOL and -t0 - 1.0 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL:
-        cn = 0.0*t0 + 0.0*t1 + 0.0 + 1.0*t0*t0 + 1.0*t1*t1
-        if k < 0 or cn < c:
-            k = 0
-            c = cn
-    if t0 - 1.0 <= TOL and -t0 - 0.5 <= TOL and t1 - 0.8 <= TOL and -t1 - 1.0 <= TOL:
-        cn = -t0 + 0.0*t1 + 0.0 + 1.0*t0*t0 - 0.125*t0*t1 - 0.125*t1*t0 + 1.0*t1*t1
-        if k < 0 or cn < c:
-            k = 1
-            c = cn
-    if k == 0:
-        u = _empty(2)
-        u[0] = t0 + 0.0*t1 + 0.0
-        u[1] = 0.0*t0 + t1 + 0.0
-        return u
-    if k == 1:
-        u = _empty(2)
-        u[0] = -t0 + 0.5*t1 + 0.25
-        u[1] = 0.0*t0 + 2.0*t1 + 1.0
-        return u
-    return _NAN.copy()
+    return _pick(_FB[0], (t0, t1))
