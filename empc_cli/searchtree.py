@@ -83,7 +83,9 @@ rival the part of the region grown by tol that lies in the cell is computed
 by clipping (none: no rival), and a few cheap necessary conditions for θ to
 lie in it are chosen by how many points of the cell (and around that part)
 they reject per unit of cost - a coordinate bound, the value of a guard plane
-the leaf computes anyway, or one row of the rival. θ that passes them and the
+the leaf computes anyway or of one of the ``PATH_VALUES`` node planes above
+it (the code keeps such a value where most leaves below read it), or one row
+of the rival. θ that passes them and the
 rival's own test goes to the exact search. Where a leaf's own test fails, the
 fallback regions are tested as the sequential search tests them. Laws equal
 within ``LAW_RTOL`` are one: the exporters write each law class's first law in
@@ -173,6 +175,8 @@ AXIS_MIN = 64      # cells with this many candidates (any in large partitions: t
 AXIS_CUT = 0.02    # one cutting at most this share of them,
 AXIS_BALANCE = 0.75  # whose larger side keeps at most this share,
 AXIS_CUT_WEIGHT = 4  # the best by (cut · this + the larger side)
+#: Rival tests may read the values of this many node planes nearest the leaf (kept in locals on the way down).
+PATH_VALUES = 3
 BOX_GENERAL = 6    # regions with at most this many non-axis rows (and a box of axis rows): vertices by clipping
 
 
@@ -1021,6 +1025,7 @@ class _Builder:
         while True:
             self.planes, self.nodes, self.leaves = [], [], []
             self.cell_planes = []
+            self.cell_nodes = []
             self.near_cache = [{}]
             self.depth = 0
             self.proofs = [0, 0]
@@ -1125,8 +1130,9 @@ class _Builder:
 
         ((j, tests), ...): necessary conditions for θ of the cell to lie in j grown by tol, cheapest and most
         selective first (sampled in the cell and around j's part of it), each ("t", axis, lo, hi)
-        (lo ≤ θ_axis ≤ hi, None: no bound), ("g", k, c) (the value of guard plane k ≥ c) or ("r", row) (j's
-        row within tol); the exact containment test of j follows them."""
+        (lo ≤ θ_axis ≤ hi, None: no bound), ("g", k, c) (the value of guard plane k ≥ c), ("s", node, sign, c)
+        (the value of a node plane of the path ≥ c for sign +1, ≤ c for −1) or ("r", row) (j's row within
+        tol); the exact containment test of j follows them."""
         law = int(self.law[lcands[0]])
         ext = np.array(sorted(set(int(i) for i in fringe) - set(int(i) for i in lcands)), np.int64)
         if len(ext):
@@ -1151,9 +1157,11 @@ class _Builder:
             return self._rivals_large(ext, raw, unit, offs, lens, clo, chi, margin, pad)
         Xc = self._cell_points(cellV, pts)
         rng = np.random.default_rng(len(self.leaves) + 7919)        # seeded by the leaf: deterministic
-        # the planes whose values the code has at hand: the guard's (keeping the values of the path's node
-        # planes too costs every θ that passes them more than it saves)
+        # the planes whose values the code has at hand: the guard's
         planes = [("g", k, 1, np.asarray(ga, float)) for k, (ga, _gb) in enumerate(guard)]
+        # and the nearest few node planes of the path (θ that passes them mostly reaches this leaf)
+        for node, sign in self.cell_nodes[-PATH_VALUES:]:
+            planes.append(("s", node, sign, np.asarray(self.planes[self.nodes[node][0]][0], float)))
         PV = np.array([pl[3] for pl in planes]).reshape(-1, self.p)
         out = []
         for n, j in enumerate(ext.tolist()):
@@ -1193,7 +1201,7 @@ class _Builder:
                         else:
                             c = float(vals[:, k].max() + pad)
                             ok = Xp[:, k] <= c
-                        cands.append((1.0, ok, ("g", pl[1], c)))
+                        cands.append((1.0, ok, ("g", pl[1], c) if pl[0] == "g" else ("s", pl[1], pl[2], c)))
             if m:
                 if VN is None:
                     X = Xc
@@ -1404,12 +1412,14 @@ class _Builder:
                                    if (new_core or new_fringe) else Leaf("nan"))
             else:
                 self.cell_planes.append((a, b) if side == 1 else (-a, -b))
+                self.cell_nodes.append((node, 1 if side == 1 else -1))
                 self.near_cache.append({})
                 try:
                     child = self._grow(new_core, new_clip, new_fringe, ccell, pts[sel], depth + 1, path,
                                        None if guard is None else guard[side - 1])
                 finally:
                     self.cell_planes.pop()
+                    self.cell_nodes.pop()
                     self.near_cache.pop()
             self.nodes[node][side] = child
         return node

@@ -212,6 +212,13 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
                         parts.append(f"t{a} >= {_f(lo)}")
                     else:
                         parts.append(f"t{a} <= {_f(hi)}")
+                elif t[0] == "s":
+                    _k, node, sign, c = t
+                    if node in stored:
+                        value = f"s{node}"
+                    else:                    # not kept: the plane's value written out
+                        value = f"({_lin(tree.planes[tree.nodes[node][0]][0], skip_zero=True)})"
+                    parts.append(f"{value} {'>=' if sign > 0 else '<='} {_f(c)}")
                 elif t[0] == "g":
                     parts.append(f"g{t[1]} >= {_f(t[2])}")
                 else:
@@ -254,8 +261,25 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
             return leaf(tree.leaves[-c - 1], ind)
         k, left, right = tree.nodes[c]
         a, b = tree.planes[k]
-        return [f"{ind}if {_plane(a, b)}:"] + emit(left, ind + "    ") + emit(right, ind)
+        return ([f"{ind}if {_plane(a, b, f's{c}' if c in stored else None)}:"] + emit(left, ind + "    ")
+                + emit(right, ind))
 
+    # node planes whose value rival tests below read, kept in a local (walrus operator) where those tests are in
+    # at least half the leaves below: keeping it costs every θ that passes the node
+    users = {}
+    for n, lf in enumerate(tree.leaves):
+        for node in {t[1] for _j, conds in lf.rivals for t in conds if t[0] == "s"}:
+            users.setdefault(node, set()).add(n)
+    below = {}
+
+    def leaves_below(c):
+        if c < 0:
+            return 1
+        if c not in below:
+            below[c] = leaves_below(tree.nodes[c][1]) + leaves_below(tree.nodes[c][2])
+        return below[c]
+
+    stored = {node for node, ls in users.items() if 2 * len(ls) >= leaves_below(node)}
     body = emit(tree.root, indent)
     tight, near = tolerances(partition, tree)
     helpers = ["# The tree's results: a new array per call (_NAN.copy() is all NaN).",
