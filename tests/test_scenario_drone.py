@@ -257,8 +257,9 @@ def test_cli_simulate_drone_errors(simdir, cli):
 
 
 @pytest.mark.skipif(not HAVE_MPL, reason="matplotlib not installed (pip install 'empc[plot]')")
-def test_cli_simulate_drone_render_png(simdir, cli):
-    res = cli("simulate", "problems/drone.yaml", "--duration", "2", "--render", "out/drone.png", "--quiet")
+@pytest.mark.parametrize("flag", ["--render", "--plot"])
+def test_cli_simulate_drone_render_png(simdir, cli, flag):
+    res = cli("simulate", "problems/drone.yaml", "--duration", "2", flag, "out/drone.png", "--quiet")
     assert res.exit_code == 0, res.output
     data = (simdir / "out" / "drone.png").read_bytes()
     assert data.startswith(b"\x89PNG") and data.endswith(b"IEND\xaeB`\x82") and len(data) > 10_000

@@ -53,9 +53,10 @@ def simulate(
     duration: Optional[float] = typer.Option(None, "--duration", min=0.001,
                                              help="Simulated seconds, for scenarios with a time axis (drone; "
                                                   "scenario default if unset).", show_default=False),
-    render: Optional[Path] = typer.Option(None, "--render",
+    render: Optional[Path] = typer.Option(None, "--render", "--plot",
                                           help="Write a picture of the run: flappy, frames of the first game "
-                                               "(an animated .gif or a .png strip); drone, a .png figure.",
+                                               "(an animated .gif or a .png strip); drone, a .png figure like "
+                                               "the paper's Fig. 2. --plot is the same option.",
                                           show_default=False),
     window: bool = typer.Option(False, "--window", help="Play in a real window at 30 fps (needs pygame)."),
     trace: Optional[Path] = typer.Option(None, "--trace",

@@ -201,8 +201,9 @@ def simulate(law: Callable[[np.ndarray], np.ndarray], cfg: Config, *, names: Seq
         raw = np.array([feats[nm] for nm in names])
         np.clip(raw, lb, ub, out=theta)
         clipped = bool(np.any(theta != raw))
+        arg = theta.tolist()                # a list of floats: the evaluator's fast path, as a controller passes θ
         t0 = clock()
-        out = law(theta)
+        out = law(arg)
         t1 = clock()
         u = float(out[0])
         nan = math.isnan(u)
