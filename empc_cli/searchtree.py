@@ -218,6 +218,7 @@ class Tree:
     tol: float = 0.0          # the containment tolerance it was built for
     outer_lo: np.ndarray = None   # θ in this box but outside [lo, hi] may lie in a region grown by tol
     outer_hi: np.ndarray = None   # (the exact search decides); None: the same as [lo, hi]
+    law_rep: np.ndarray = None    # per region, the first region of its law class (:func:`law_representatives`)
     outside_nan: bool = True  # False: θ outside [lo, hi] may lie in an unbounded region (vectorized search there)
     stats: dict = field(default_factory=dict)
     continuous: bool = False  # the regions do not overlap (a fallback list may stop at its first containing region)
@@ -1036,7 +1037,7 @@ class _Builder:
                 self.continuous = False     # the flag claims a partition; the regions overlap: treat as such
         return Tree(planes=self.planes, nodes=self.nodes, leaves=self.leaves, root=self.root, lo=self.lo,
                     hi=self.hi, reach=self.reach, tol=self.tol, outside_nan=not bool(self.unbounded.any()),
-                    outer_lo=self.outer_lo, outer_hi=self.outer_hi,
+                    outer_lo=self.outer_lo, outer_hi=self.outer_hi, law_rep=self._law_rep(),
                     continuous=self.continuous, row_order=self._row_order(),
                     stats={"nodes": len(self.nodes), "leaves": len(self.leaves), "depth": self.depth,
                            "laws": int(len(np.unique(self.law))), "planes": len(self.planes),
@@ -1111,6 +1112,11 @@ class _Builder:
         a, b, smin, smax, key = found
         return self._node(core, clipped, fringe, cell, pts, depth, a, b, smin, smax,
                           path if key < 0 else path | {key})
+
+    def _law_rep(self):
+        """Per region, the first region with its law (the builder's classes: :func:`law_representatives`)."""
+        first = {}
+        return np.array([first.setdefault(int(c), i) for i, c in enumerate(self.law)], np.int64)
 
     def _row_order(self):
         out = []

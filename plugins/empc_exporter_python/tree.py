@@ -173,7 +173,7 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
     near_used, in_used = set(), set()
     lists = {}
     obj = tiebreak == "obj"
-    rep = law_representatives(partition)
+    rep = tree.law_rep if tree.law_rep is not None else law_representatives(partition)
 
     def rows_of(i):
         return np.asarray(R[i].H, float), np.asarray(R[i].h, float)
@@ -340,7 +340,7 @@ def table_data(tree: Tree, partition) -> dict:
         Lc.append(int(left))
         Rc.append(int(right))
     leaf, lists, index = [], [], {}
-    rep = law_representatives(partition)
+    rep = tree.law_rep if tree.law_rep is not None else law_representatives(partition)
 
     def listed(entry):
         if entry not in index:
