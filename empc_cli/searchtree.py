@@ -59,7 +59,15 @@ candidates' rows not implied by the cell; such a cell with samples is split
 further instead while a split helps. A cell that still has several laws
 (limits or no reducing split: at most ``LIST_LEAF_MAX`` candidates, else a
 ``vec`` leaf; or no sample and at most ``LIST_SMALL`` candidates) is a list
-leaf: its candidates, tested like the sequential search.
+leaf: its candidates, each by its **sole certificate** cut to the cell, then
+the exact search. A region's sole certificate (:meth:`_Builder._sole`, made
+once per region) shows that θ lies in it, as the sequential search decides,
+and in no region of another law: its rows within tol, and where a row's value
+comes within a bound of the sliver of another law's region grown by tol, that
+region's own test fails. Cut to a cell, it keeps the rows the cell may
+violate and the rivals the cell may reach. The closed loops that spend their
+time in thin regions (a rate limit's) are answered there without the exact
+search.
 
 **NaN exactly where the other searches give NaN.** The root check rejects θ
 outside the regions' bounding box (grown by ``reach``; NaN and inf too; θ
@@ -177,7 +185,23 @@ AXIS_BALANCE = 0.75  # whose larger side keeps at most this share,
 AXIS_CUT_WEIGHT = 4  # the best by (cut · this + the larger side)
 #: Rival tests may read the values of this many node planes nearest the leaf (kept in locals on the way down).
 PATH_VALUES = 3
+SOLE_MIN = 0.5     # a region gets no sole certificate when a rival's sliver reaches deeper into it along every row
+SOLE_CLIP = 0.9    # a rival's sliver is clipped to the region when the unclipped bound excludes less of it
+SOLE_CLIPS = 200   # clips per region the sole certificates may spend (beyond: the remaining regions get none)
 BOX_GENERAL = 6    # regions with at most this many non-axis rows (and a box of axis rows): vertices by clipping
+
+
+def rounding_bound(Hs, hs, lo, hi) -> float:
+    """A bound on the rounding of one row's value ``H_i θ − h_i`` at any θ of the box [lo, hi], however it is
+    summed (1e-12 of the largest magnitude a row's terms reach there, plus 1e-12)."""
+    tmax = np.maximum(np.abs(np.asarray(lo, float)), np.abs(np.asarray(hi, float)))
+    tmax = np.where(np.isfinite(tmax), tmax, 0.0)       # a trivial tree tests no row
+    mag = 0.0
+    for H, h in zip(Hs, hs):
+        H, h = np.asarray(H, float), np.asarray(h, float)
+        if len(h):
+            mag = max(mag, float(np.max(np.abs(H.reshape(len(h), -1)) @ tmax + np.abs(h))))
+    return 1e-12 * (1.0 + mag)
 
 
 class TreeUnavailable(Exception):
@@ -195,6 +219,9 @@ class Leaf:
     checks: tuple = ()        # law leaf: ("cands", ((i, rows), ...)), largest piece first, rows not implied by the
                               # cell (() when covered); () when one region holds the cell
     cands: tuple = ()         # list leaf: ((i, rows), ...) in partition order
+    sole: tuple = ()          # list leaf: ((i, tests, others), ...) the candidates' sole certificates (Tree.sole) cut
+                              # to the cell: tests ((k, c, rivals), ...) per row of i that θ of the cell may fail
+                              # (c None: containment only), others the entries of its others still needed
     covered: bool = False     # law leaf: θ in the cell that satisfies ``guard`` lies in a candidate (no test needed)
     guard: tuple = ()         # covered law leaf: ((a, b), ...) outer facets a'θ ≤ b (as emitted) θ must satisfy
     fallback: tuple = ()      # (candidates, fringe): where the leaf's test fails, the regions that may contain θ;
@@ -224,6 +251,7 @@ class Tree:
     continuous: bool = False  # the regions do not overlap (a fallback list may stop at its first containing region)
     row_order: list = field(default_factory=list)  # per region, its rows by the size of their facet (a test of the
                                                    # region fails soonest when it tries these first)
+    sole: list = field(default_factory=list)       # per region, None or its sole certificate (:meth:`_Builder._sole`)
 
 
 # ---------------------------------------------------------------- products
@@ -1023,6 +1051,7 @@ class _Builder:
         clipped = {i: (self.V[i], self.inc[i]) for i in core}
         fringe = [i for i in range(self.M) if self.degenerate[i] and i in self.degen_box]
         pts = np.arange(SAMPLES)
+        self.sole = self._sole()
         while True:
             self.planes, self.nodes, self.leaves = [], [], []
             self.cell_planes = []
@@ -1038,7 +1067,7 @@ class _Builder:
         return Tree(planes=self.planes, nodes=self.nodes, leaves=self.leaves, root=self.root, lo=self.lo,
                     hi=self.hi, reach=self.reach, tol=self.tol, outside_nan=not bool(self.unbounded.any()),
                     outer_lo=self.outer_lo, outer_hi=self.outer_hi, law_rep=self._law_rep(),
-                    continuous=self.continuous, row_order=self._row_order(),
+                    continuous=self.continuous, row_order=self._row_order(), sole=self.sole,
                     stats={"nodes": len(self.nodes), "leaves": len(self.leaves), "depth": self.depth,
                            "laws": int(len(np.unique(self.law))), "planes": len(self.planes),
                            "build_s": time.perf_counter() - self.t0, "clips": self.clips,
@@ -1127,6 +1156,132 @@ class _Builder:
             else:
                 size = self.inc[i][:, :m].sum(0)
                 out.append(tuple(int(r) for r in np.lexsort((np.arange(m), -size))))
+        return out
+
+    def _sole(self):
+        """Per region i, None or its *sole certificate* ``(bounds, others)``, tests that θ lies in i as the
+        sequential search decides it and in no region of another law - so every search returns i's law class
+        there, whatever the tiebreak. With ρ the bound of :func:`rounding_bound` and values computed in floats:
+
+        * every row of i is at most tol − ρ;
+        * ``bounds``: ``((k, c, ((j, c_j), ...)), ...)`` - where row k of i is not below c (the lowest c_j), each
+          rival j listed with c_j at most that value must fail its own test (a row beyond tol + ρ);
+        * ``others``: ``((j, r), ...)`` - row r of the lower-dimensional or unbounded rival j exceeds tol + ρ,
+          or j fails its own test.
+
+        A rival j is a region of another law whose part grown by tol + ρ and a margin σ meets i grown by tol + σ
+        (``Q``). For a rival with vertices, ``c_j = min_Q (H_ik θ − h_ik) − ρ`` on the row k of i along which ``Q``
+        leaves the largest share of i (taken over j's grown vertices, clipped to i's grown rows when that leaves
+        less than ``SOLE_CLIP``, the rows it crosses furthest first). A lower-dimensional or unbounded rival gets
+        the one of its own rows that i's grown vertices violate most. A region gets no certificate when it has no
+        vertices, when a rival leaves less than ``SOLE_MIN`` of it, or when ``SOLE_CLIPS`` clips per region are
+        spent (a count: the same on every machine)."""
+        M, p = self.M, self.p
+        out = [None] * M
+        if self.trivial is not None or self.tol <= 0 or M > LARGE:
+            return out
+        rho = rounding_bound(self.H, self.h, self.lo, self.hi)
+        sig = 1e-10 * self.scale
+        tol = self.tol
+        norms = [np.linalg.norm(H, axis=1) for H in self.H]
+        grown = [None] * M
+        glo, ghi = np.full((M, p), -np.inf), np.full((M, p), np.inf)
+        for j in range(M):
+            if self.V[j] is None or self.unbounded[j]:
+                continue
+            pt = self.V[j].mean(0)
+            hn = self.hn[j] + (tol + rho) / norms[j] + sig
+            res = _box_vertices(self.Hn[j], hn, pt, self.eps_v, self.scale, self.wlo, self.whi)
+            if res is False:
+                res = _vertices(self.Hn[j], hn, pt, self.eps_v, self.scale)
+            if res:
+                grown[j] = res
+                glo[j], ghi[j] = res[0].min(0), res[0].max(0)
+        has_v = np.array([g is not None for g in grown], bool)
+        gv_len = np.array([0 if g is None else len(g[0]) for g in grown], np.int64)
+        gv_off = np.r_[0, np.cumsum(gv_len)[:-1]]
+        gv = np.vstack([g[0] for g in grown if g is not None] or [np.zeros((0, p))])
+        clips = 0
+        for i in range(M):
+            if grown[i] is None:
+                continue
+            if clips > SOLE_CLIPS * M:
+                break                                    # work budget spent: no certificate for the rest
+            H, h, n = self.H[i], self.h[i], norms[i]
+            m = len(h)
+            bound = tol + sig * n                        # i grown by tol + σ, raw units per row
+            depth = np.maximum(-(self.V[i] @ H.T - h).min(0), 1e-300)    # how far each row reaches into i
+            Vg = grown[i][0]
+            near = np.all(glo <= ghi[i], axis=1) & np.all(ghi >= glo[i], axis=1)
+            near &= self.law != self.law[i]
+            groups = {}
+            others = []
+            ok = True
+            cand = np.flatnonzero(near)
+            for j in cand[~has_v[cand]].tolist():          # lower-dimensional or unbounded: by one of j's rows
+                if self.V[j] is None and j not in self.degen_box and not self.unbounded[j]:
+                    continue                             # empty
+                if not len(self.h[j]):
+                    ok = False                           # a region without rows contains every θ
+                    break
+                W = Vg @ self.H[j].T - self.h[j]          # i's grown vertices against j's rows
+                lo_w, hi_w = W.min(0), W.max(0)
+                if np.any(lo_w > tol + rho + sig * norms[j]):
+                    continue                             # one row of j fails on all of i grown
+                share = (hi_w - (tol + rho + sig * norms[j])) / np.maximum(hi_w - lo_w, 1e-300)
+                r = int(np.argmax(share))
+                if share[r] < SOLE_MIN:
+                    ok = False
+                    break
+                others.append((j, r))
+            cand = cand[has_v[cand]]
+            if ok and len(cand):
+                idx, offs = self._ranges(gv_off[cand], gv_len[cand])
+                S = _mm(gv[idx], H.T) - h
+                mks = np.minimum.reduceat(S, offs, axis=0)
+                tops = np.maximum.reduceat(S, offs, axis=0)
+                live = ~np.any(mks > bound, axis=1)      # else j grown lies beyond a row of i grown
+                for n_j in np.flatnonzero(live).tolist():
+                    j = int(cand[n_j])
+                    mk = mks[n_j]
+                    share = (mk + depth) / depth
+                    if share.max() < SOLE_CLIP:
+                        # clip j grown by i's grown rows, the one it crosses furthest first, until the bound
+                        # leaves enough of i (a superset of the sliver: its bound holds all along)
+                        V, inc = grown[j]
+                        cut = tops[n_j] - bound
+                        done = np.zeros(m, bool)          # each row clips once
+                        while True:
+                            k = int(np.argmax(np.where(done, -np.inf, cut / n)))
+                            if done[k] or cut[k] <= self.eps_v * n[k]:
+                                break
+                            done[k] = True
+                            clips += 1
+                            left, _right = _clip2(V, inc, V @ H[k] - h[k] - bound[k], 0.0, p)
+                            if left is None:
+                                V = None
+                                break
+                            V, inc = left
+                            Sv = V @ H.T - h
+                            mk, cut = Sv.min(0), Sv.max(0) - bound
+                            share = (mk + depth) / depth
+                            if share.max() >= SOLE_CLIP:
+                                break
+                        if V is None:
+                            continue                     # j grown misses i grown
+                    if np.any(mk > tol + 0.1 * sig * n):
+                        continue                         # no θ within tol of i lies there
+                    k = int(np.argmax(share))
+                    if share[k] < SOLE_MIN:
+                        ok = False
+                        break
+                    groups.setdefault(k, []).append((float(mk[k] - rho - 0.1 * sig * n[k]), j))
+            if ok:
+                bounds = []
+                for k in sorted(groups):
+                    g = sorted(groups[k])
+                    bounds.append((k, g[0][0], tuple((j, c) for c, j in g)))
+                out[i] = (tuple(bounds), tuple(others))
         return out
 
     def _rivals(self, lcands, fringe, cellV, pts, cover=None, guard=()):
@@ -1356,8 +1511,34 @@ class _Builder:
         return False if np.any(lo > hi) else (V, lo, hi)
 
     def _list_leaf(self, core, clipped, fringe, cellV):
-        return self._leaf(Leaf("list", cands=tuple(zip(core, self._residuals(core, cellV))),
-                               fallback=self._fallback(self._by_size(core, clipped), fringe)))
+        fb = self._fallback(self._by_size(core, clipped), fringe)
+        return self._leaf(Leaf("list", cands=tuple(zip(core, self._residuals(core, cellV))), fallback=fb,
+                               sole=self._sole_in_cell(fb[0], cellV)))
+
+    def _sole_in_cell(self, cands, cellV):
+        """The candidates' sole certificates cut to the cell (:attr:`Leaf.sole`): a row whose value stays within
+        ``cover`` on the cell needs no containment test, and one that stays below its rivals' bound less
+        ``cover`` none of theirs; a rival whose bound the row's value never reaches there is not tested."""
+        out = []
+        for i in cands:
+            cert = self.sole[i] if self.sole else None
+            if cert is None:
+                continue
+            bounds, others = cert
+            top = (cellV @ self.H[i].T - self.h[i]).max(0)
+            group = {k: (c, rivals) for k, c, rivals in bounds}
+            tests = []
+            for k in range(len(self.h[i])):
+                c, rivals = group.get(k, (None, ()))
+                rivals = tuple((j, cj) for j, cj in rivals if top[k] >= cj - self.cover)
+                if rivals:
+                    tests.append((k, rivals[0][1], rivals))
+                elif top[k] > self.cover:
+                    tests.append((k, None, ()))
+            keep = tuple(n for n, (j, r) in enumerate(others)
+                         if (cellV @ self.H[j][r] - self.h[j][r]).min() <= self.tol + 2.0 * self.cover)
+            out.append((int(i), tuple(tests), keep))
+        return tuple(out)
 
     def _fallback(self, core, fringe):
         """(candidates, fringe) as tuples: the regions that may contain θ in the cell; the candidates in the order

@@ -85,6 +85,43 @@ def points(P, n, seed):
         return np.vstack(pts)
 
 
+def region_points(P, per_region, seed):
+    """θ inside every region - from its point towards random directions, part of the way to its boundary and up
+    to (and just past) it - the thin regions that uniform samples miss included."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for r in P.regions:
+        if r.point is None or not len(r.h):
+            continue
+        c = np.asarray(r.point, float)
+        H, h = np.asarray(r.H, float), np.asarray(r.h, float)
+        for _ in range(per_region):
+            d = rng.standard_normal(P.n_theta)
+            ad = H @ d
+            if not np.any(ad > 0):
+                continue
+            t = float(np.min((h - H @ c)[ad > 0] / ad[ad > 0]))
+            for u in (0.3, 0.9, 0.999, 1.0 - 1e-7, 1.0 + 1e-7):
+                out.append(c + u * t * d)
+    return np.array(out).reshape(-1, P.n_theta)
+
+
+def drone_loop_thetas(law, seconds=5.0):
+    """The θ the drone scenario's closed loop passes to ``law`` (in the loop)."""
+    from empc_cli.loader import load_problem
+    from empc_cli.registry import default_registry
+
+    seen = []
+
+    def recording(theta):
+        seen.append(list(theta))
+        return law(theta)
+
+    plugin = default_registry().get("scenario", "drone")
+    plugin.run(load_problem(ROOT / "problems" / "drone.yaml"), recording, {"duration": seconds, "seed": 0})
+    return np.array(seen)
+
+
 def check(P, tiebreak, mods, X):
     """The contract at every θ of X (``mods`` without ``sequential``: the vectorized search is the reference).
     Returns the number of θ where a law applies and the number within 10·tol of a boundary among them."""
@@ -272,6 +309,40 @@ def test_drone(solved, drone_mods):
     assert inside > 1000 and near > 500             # the sample exercises the facets
 
 
+def test_drone_regions(solved, drone_mods):
+    """Inside every region, up to and just past its facets: the thin regions of the rate limit, which uniform
+    samples miss and the tree leaves to list leaves (their candidates' sole certificates, then the exact search)."""
+    P = solved["drone"]
+    inside, near = check(P, "obj", drone_mods, region_points(P, 6, seed=4))
+    assert inside > 5000 and near > 1000
+
+
+def test_drone_closed_loop(drone_mods):
+    """The drone's closed loop: every θ gets the sequential search's bits, and (θ lies in one region, away from
+    other laws) almost all without the exact search - the sole certificates decide them."""
+    mod = drone_mods["tree"][0]
+    calls = {"exact": 0}
+    pick, vectorized = mod._pick, mod._vectorized
+
+    def counted(fn):
+        def inner(*args):
+            calls["exact"] += 1
+            return fn(*args)
+        return inner
+
+    X = drone_loop_thetas(mod.drone)
+    assert len(X) > 200
+    mod._pick, mod._vectorized = counted(pick), counted(vectorized)
+    try:
+        seq = drone_mods["sequential"][0].drone
+        for x in X:
+            assert np.array_equal(mod.drone(x.tolist()), seq(x.tolist()), equal_nan=True)
+    finally:
+        mod._pick, mod._vectorized = pick, vectorized
+    print(f"drone closed loop: {len(X)} θ, {calls['exact']} to the exact search")
+    assert calls["exact"] <= 0.05 * len(X)
+
+
 def test_drone_xn(solved_xn, tmp_path):
     """drone_xN (685 regions): the tree builds within the work budget, as straight-line code, and keeps the contract
     (the sequential search, 685 regions deep, is not compared)."""
@@ -285,8 +356,8 @@ def test_drone_xn(solved_xn, tmp_path):
     print(f"drone_xN tree export: {seconds:.1f} s; {note}")
     assert seconds < 60 and "straight-line code" in mod.__doc__
     assert int(note[0].split()[0]) <= TREE_INLINE_NODES
-    inside, near = check(P, "obj", mods, points(P, 300, seed=12))
-    assert inside > 200 and near > 100
+    inside, near = check(P, "obj", mods, np.vstack([points(P, 300, seed=12), region_points(P, 2, seed=5)]))
+    assert inside > 4000 and near > 1000
 
 
 @pytest.mark.parametrize("gap", [0.0, 1e-6], ids=["holes", "holes-and-gap"])

@@ -12,7 +12,13 @@ Leaves, in the straight-line code:
   the law when one candidate's remaining rows hold within ``_TOL_IN``; in both
   cases first the leaf's rivals: x that passes a rival's cheap tests and
   ``_NEAR`` goes to the vectorized search;
-* ``list`` and ``vec`` — no test of its own;
+* ``list`` — its candidates by their sole certificates (θ lies in the
+  region and in no region of another law): the first candidate's cut to the
+  cell inline when that tests at most ``INLINE_SOLE_ROWS`` rows, then every
+  candidate's in ``_solo`` (``_SOLE``; where a row's value reaches the bound
+  of other laws' regions next to it, ``_clear`` tests those regions): the
+  first that holds gives its law;
+* ``vec`` — no test of its own;
 
 and where a leaf's own test fails, ``_pick`` over the leaf's fallback regions
 (its candidates and its fringe, in partition order: the only regions that can
@@ -33,7 +39,7 @@ import math
 
 import numpy as np
 
-from empc_cli.searchtree import LAW_RTOL, Leaf, Tree, TreeUnavailable, build, law_representatives
+from empc_cli.searchtree import LAW_RTOL, Leaf, Tree, TreeUnavailable, build, law_representatives, rounding_bound
 
 __all__ = ["LAW_RTOL", "Leaf", "Tree", "TreeUnavailable", "build", "render_inline", "table_data"]
 
@@ -47,6 +53,14 @@ def _f(x) -> str:
     if not math.isfinite(x):
         raise TreeUnavailable("a non-finite number in the tree")
     return repr(x)
+
+
+def _down(c) -> float:
+    """c rounded down to four significant digits: a bound that can only make its test stricter."""
+    d = float(f"{float(c):.3e}")
+    while d > c:
+        d = float(f"{d - abs(d) * 1e-3 - 1e-300:.3e}")
+    return d
 
 
 def _lin(coefs, const=None, skip_zero=False) -> str:
@@ -74,6 +88,11 @@ def _lin(coefs, const=None, skip_zero=False) -> str:
             out.append((" - " if math.copysign(1.0, c) < 0 else " + ") + _f(abs(c)))
     return "".join(out) if out else "0.0"
 
+
+#: A list leaf tests this many candidates inline by their sole certificates cut to its cell (then all in _solo),
+INLINE_SOLE = 1
+#: each one only while its cut certificate tests at most this many rows (the module's size).
+INLINE_SOLE_ROWS = 6
 
 #: Laws with at most this many inputs are written into ``_empty(nu)`` element by element (faster than ``_array``).
 EMPTY_INPUTS = 4
@@ -137,6 +156,30 @@ def _pick(fb, t):
     return _law(i, theta)
 """
 
+_SOLO = """
+def _solo(sc, fb, t):
+    \"\"\"A list leaf's candidates sc by their sole certificates (see _SOLE): the law of the first whose certificate
+    holds - where only its rivals' bounds fail, when those rivals whose bound x reaches fail their own tests
+    (see _clear); else the exact search over the regions fb (None: the vectorized search).\"\"\"
+    for i in sc:
+        r = _SOLE[i](*t)
+        if r is True or (r and _clear(_SOLE_RIVALS[i], r, t)):
+            return _LAWS[i](*t)
+    return _vectorized(t) if fb is None else _pick(fb, t)
+
+
+def _clear(rows, values, t):
+    \"\"\"x (the tuple t) lies in none of the rivals ``rows`` of a region whose rows with rivals take ``values``.\"\"\"
+    for (_k, rivals), v in zip(rows, values):
+        for c, j in rivals:
+            if v < c:
+                break
+            if _NEAR[j](*t):
+                return False
+    return True
+"""
+
+
 _EARLY = """
         if hits:
             break"""
@@ -149,16 +192,9 @@ _COSTS = """
 
 def tolerances(partition, tree: Tree):
     """(tight, near): tol minus and plus a bound on the rounding of one row's value ``H_i θ − h_i`` at any θ of
-    the tree's box, however it is summed. A row that holds within ``tight`` holds within tol for the
-    sequential search too; one that fails ``near`` fails it there."""
-    tmax = np.maximum(np.abs(tree.lo), np.abs(tree.hi))
-    tmax = np.where(np.isfinite(tmax), tmax, 0.0)       # a trivial tree tests no row
-    mag = 0.0
-    for r in partition.regions:
-        H, h = np.asarray(r.H, float), np.asarray(r.h, float)
-        if len(h):
-            mag = max(mag, float(np.max(np.abs(H) @ tmax + np.abs(h))))
-    margin = 1e-12 * (1.0 + mag)
+    the tree's box, however it is summed (:func:`empc_cli.searchtree.rounding_bound`). A row that holds within
+    ``tight`` holds within tol for the sequential search too; one that fails ``near`` fails it there."""
+    margin = rounding_bound([r.H for r in partition.regions], [r.h for r in partition.regions], tree.lo, tree.hi)
     return tree.tol - margin, tree.tol + margin
 
 
@@ -170,8 +206,9 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
     targs = "(" + ", ".join(f"t{j}" for j in range(p)) + ("," if p == 1 else "") + ")"
     nan = "return _NAN.copy()"
     targs_call = ", ".join(f"t{j}" for j in range(p))
-    near_used, in_used = set(), set()
-    lists = {}
+    near_used, in_used, sole_used = set(), set(), set()
+    lists, solos = {}, {}
+    sole = tree.sole if len(tree.sole) == len(R) else [None] * len(R)
     obj = tiebreak == "obj"
     rep = tree.law_rep if tree.law_rep is not None else law_representatives(partition)
 
@@ -182,19 +219,24 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
         k = int(rep[i])
         return _law_return(np.asarray(R[k].F, float), np.asarray(R[k].g, float), ind)
 
-    def fallback(lf: Leaf):
-        """The return where the leaf's own test fails."""
-        if not lf.fallback:
-            return f"return _vectorized({targs})"
+    def fallback_list(lf: Leaf):
+        """Where the leaf's own test fails: None (the vectorized search: too many regions may contain x there),
+        -1 (no region can) or k (_pick over _FB[k])."""
+        if not lf.fallback or lf.fallback[1] is None:
+            return None
         core, rest = lf.fallback
-        if rest is None:
-            return f"return _vectorized({targs})"        # too many regions may contain x there
         regions = tuple(sorted(set(int(i) for i in core) | set(int(i) for i in rest)))
         if not regions:
-            return nan
+            return -1
         near_used.update(regions)
-        k = lists.setdefault(regions, len(lists))
-        return f"return _pick(_FB[{k}], {targs})"
+        return lists.setdefault(regions, len(lists))
+
+    def fallback(lf: Leaf):
+        """The return where the leaf's own test fails."""
+        k = fallback_list(lf)
+        if k is None:
+            return f"return _vectorized({targs})"
+        return nan if k < 0 else f"return _pick(_FB[{k}], {targs})"
 
     def rivals(lf: Leaf, ind):
         """Lines that send x to the exact search when a rival of the leaf's law may contain it."""
@@ -230,9 +272,57 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
         cond = " or ".join(f"({t})" for t in tests) if len(tests) > 1 else tests[0]
         return [f"{ind}if {cond}:", f"{ind}    return _vectorized({targs})"]
 
+    def sole_expr(i, tests, keep, values=False):
+        """Region i's sole certificate, first pass, over the rows ``tests`` ((k, c, rivals): c None - containment
+        only) and the entries ``keep`` of its others, as one expression in the region's row order: every row
+        within _TOL_IN and each one with rivals below their lowest bound. ``values``: the expression is True
+        when that holds, else the tuple of the values of the rows with rivals when only their bounds fail (the
+        rows of ``_SOLE_RIVALS[i]``, for _clear), else false."""
+        H, h = rows_of(i)
+        order = tree.row_order[i] if len(getattr(tree, "row_order", ())) > i else range(len(h))
+        rank = {r: n for n, r in enumerate(order)}
+        out, bounded = [], []
+        for r, _c, rivals in sorted(tests, key=lambda t: rank[t[0]]):
+            lin = _lin(H[r], -h[r], skip_zero=True)
+            c = min((_down(cj) for _j, cj in rivals if cj <= tight), default=None)  # above tight: implied
+            if c is None:
+                out.append(f"{lin} <= _TOL_IN")
+            elif values:
+                out.append(f"(v{r} := {lin}) <= _TOL_IN")
+                bounded.append((r, c))
+            else:
+                out.append(f"{lin} < {_f(c)}")
+        for n in keep:
+            j, r = sole[i][1][n]
+            Hj, hj = rows_of(j)
+            out.append(f"{_lin(Hj[r], -hj[r], skip_zero=True)} > _TOL_NEAR")
+        if bounded:
+            below = " and ".join(f"v{r} < {_f(c)}" for r, c in bounded)
+            vals = ", ".join(f"v{r}" for r, _c in sorted(bounded)) + ("," if len(bounded) == 1 else "")
+            out.append(f"({below} or ({vals}))")
+        return " and ".join(out) or "True"
+
     def leaf(lf: Leaf, ind):
         if lf.kind == "nan":
             return [ind + nan]
+        if lf.kind == "list" and lf.sole:
+            # x in one candidate alone among the laws (its sole certificate, cut to the cell) gets that law; else
+            # the exact search
+            out = []
+            for i, tests, keep in lf.sole[:INLINE_SOLE]:
+                if len(tests) + len(keep) > INLINE_SOLE_ROWS:
+                    break
+                cond = sole_expr(i, tests, keep)
+                if cond == "True":
+                    return out + law(i, ind)
+                out += [f"{ind}if {cond}:"] + law(i, ind + "    ")
+            cands = tuple(i for i, _t, _k in lf.sole)
+            k = fallback_list(lf)
+            if k is not None and k < 0:
+                return out + [ind + fallback(lf)]
+            sole_used.update(cands)
+            sc = solos.setdefault(cands, len(solos))
+            return out + [f"{ind}return _solo(_SC[{sc}], {'None' if k is None else f'_FB[{k}]'}, {targs})"]
         if lf.kind in ("vec", "list"):
             return [ind + fallback(lf)]
         # law leaf
@@ -280,8 +370,8 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
         return below[c]
 
     stored = {node for node, ls in users.items() if 2 * len(ls) >= leaves_below(node)}
-    body = emit(tree.root, indent)
     tight, near = tolerances(partition, tree)
+    body = emit(tree.root, indent)
     helpers = ["# The tree's results: a new array per call (_NAN.copy() is all NaN).",
                "_empty = np.empty",
                "_NAN = np.full(N_INPUTS, np.nan)",
@@ -291,6 +381,36 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
                f"_TOL_IN = {_f(tight)}",
                f"_TOL_NEAR = {_f(near)}",
                ""]
+    sole_lines = []
+    if sole_used:
+        near_used.update(j for i in sole_used for _k, _c, rivals in sole[i][0] for j, cj in rivals if cj <= tight)
+        sole_lines += ["# _SOLE[i](t0, ...) - region i's sole certificate (see _solo): True when every row holds within",
+                       "# _TOL_IN, each row with rivals (other laws' regions grown by TOL) below their lowest bound, and",
+                       "# the rows of lower-dimensional neighbours listed fail; the values of the rows with rivals when",
+                       "# only those bounds fail; else false. None for regions the tree never tests this way.",
+                       "_SOLE = ("]
+        rival_lines = ["# _SOLE_RIVALS[i] - ((k, ((c, j), ...)), ...): per row k of region i with rivals (ascending k), the",
+                       "# regions j of other laws that may contain x only where the row's value is at least c",
+                       "# (ascending c; see _clear).",
+                       "_SOLE_RIVALS = ("]
+        for i in range(len(R)):
+            if i in sole_used:
+                bounds, others = sole[i]
+                group = {k: (c, rivals) for k, c, rivals in bounds}
+                tests = [(k, *group.get(k, (None, ()))) for k in range(len(rows_of(i)[1]))]
+                sole_lines.append(f"    lambda {targs_call}: {sole_expr(i, tests, range(len(others)), values=True)},"
+                                  f"  # region {i}")
+                rows = []
+                for k, _c, rivals in sorted(bounds):
+                    rv = [(_down(cj), int(j)) for j, cj in rivals if cj <= tight]
+                    if rv:
+                        rows.append(f"({k}, (" + ", ".join(f"({_f(c)}, {j})" for c, j in rv)
+                                    + ("," if len(rv) == 1 else "") + "))")
+                rival_lines.append("    (" + ", ".join(rows) + ("," if len(rows) == 1 else "") + f"),  # region {i}")
+            else:
+                sole_lines.append(f"    None,  # region {i}")
+                rival_lines.append(f"    None,  # region {i}")
+        sole_lines += [")", ""] + rival_lines + [")", ""]
     for name, used, bound, what in (("_IN", in_used, "_TOL_IN", "holds within _TOL_IN (so within TOL for the"
                                      " sequential search)"),
                                     ("_NEAR", near_used, "_TOL_NEAR", "may hold within TOL (it does within"
@@ -307,6 +427,22 @@ def render_inline(tree: Tree, partition, tiebreak, fn: str, indent="    ") -> li
             else:
                 helpers.append(f"    None,  # region {i}")
         helpers += [")", ""]
+    helpers += sole_lines
+    if solos:
+        helpers += ["# _SC[k] - a list leaf's candidates with sole certificates (see _solo).", "_SC = ("]
+        for regions in sorted(solos, key=solos.get):
+            helpers.append("    (" + ", ".join(map(str, regions)) + ("," if len(regions) == 1 else "") + "),")
+        helpers += [")", ""]
+        helpers += ["# _LAWS[i](t0, ...) - the law of region i's class (as the tree's code writes it), None for regions",
+                    "# _solo never returns.", "_LAWS = ("]
+        for i in range(len(R)):
+            if i in sole_used:
+                k = int(rep[i])
+                helpers.append(f"    lambda {targs_call}: "
+                               f"{_law_expr(np.asarray(R[k].F, float), np.asarray(R[k].g, float))},  # region {i}")
+            else:
+                helpers.append(f"    None,  # region {i}")
+        helpers += [")", "", _SOLO]
     if lists:
         helpers += ["# _FB[k] - the regions that can contain x where a leaf's own test fails, in partition order",
                     "# (see _pick).", "_FB = ("]
