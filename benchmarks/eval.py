@@ -28,6 +28,12 @@ the same statistics; and ``c ... (in C)``, timed inside C by a small driver
 in a loop (the best of 7 runs; ``median`` is then the mean over the θ, ``p99``
 and ``max/min`` are not measured). ``--float`` times the single-precision export.
 
+For the drone problems (``drone``, ``drone_xN``) each Python search also gets
+a row ``<search> (loop θ)``: the same statistics over 200 θ of the drone
+scenario's closed loop (``empc simulate``: 20 s, seed 0, every fifth step),
+which lie mostly in the thin regions of the active rate limit that uniform θ
+seldom reach (``--no-loop`` skips them).
+
 A second table gives, per problem, the tree export's wall time (build and
 code generation) and the tree's size from the module's docstring. ``--search``
 (repeatable) times only the given strategies, ``--no-c`` skips the C rows.
@@ -180,10 +186,12 @@ def main(argv=None) -> int:
     ap.add_argument("--search", action="append", choices=SEARCHES,
                     help="time only this search strategy (repeatable; default: all)")
     ap.add_argument("--no-c", dest="c", action="store_false", help="do not time the C evaluator")
+    ap.add_argument("--no-loop", dest="loop", action="store_false",
+                    help="do not time the drone problems at closed-loop θ")
     args = ap.parse_args(argv)
     searches = tuple(args.search) if args.search else SEARCHES
 
-    rows, builds = [], []
+    rows, builds, loops = [], [], {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.names:
             path = Path(args.out) / f"{name}.partition.npz"
@@ -210,6 +218,12 @@ def main(argv=None) -> int:
                 tn = per_theta(fn, nans, args.batch, args.repeats) if outside else np.array([np.nan])
                 rows.append((name, P.n_regions, search, np.median(t), np.percentile(t, 99), t.max() / t.min(),
                              np.median(tn)))
+                if args.loop and name.startswith("drone"):
+                    if name not in loops:
+                        loops[name] = loop_thetas(name, fn)
+                    t = per_theta(fn, loops[name], args.batch, args.repeats)
+                    rows.append((name, P.n_regions, f"{search} (loop θ)", np.median(t), np.percentile(t, 99),
+                                 t.max() / t.min(), np.nan))
             for search in (C_SEARCHES if args.c else ()):
                 rows += c_rows(P, name, args.tiebreak, thetas, nans, Path(tmp) / f"{name}_c_{search}", args.single,
                                args.batch, args.repeats, search)
@@ -228,6 +242,23 @@ def main(argv=None) -> int:
         for name, M, seconds, note in builds:
             print(f"{name:<10}{M:>8}  {seconds:>13.1f}  {note}")
     return 0
+
+
+def loop_thetas(name: str, law, n: int = 200) -> list:
+    """``n`` θ (as lists) of the drone scenario's closed loop with ``law`` (20 s, seed 0), evenly spaced."""
+    from empc_cli.loader import load_problem
+    from empc_cli.registry import default_registry
+
+    seen = []
+
+    def recording(theta):
+        seen.append(list(theta))
+        return law(theta)
+
+    plugin = default_registry().get("scenario", "drone")
+    plugin.run(load_problem(ROOT / "problems" / f"{name}.yaml"), recording, {"duration": 20.0, "seed": 0})
+    step = max(1, len(seen) // n)
+    return seen[::step][:n]
 
 
 def _tree_note(path: Path) -> str:
