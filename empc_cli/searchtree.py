@@ -1187,13 +1187,7 @@ class _Builder:
         grown = [None] * M
         glo, ghi = np.full((M, p), -np.inf), np.full((M, p), np.inf)
         for j in range(M):
-            if self.V[j] is None or self.unbounded[j]:
-                continue
-            pt = self.V[j].mean(0)
-            hn = self.hn[j] + (tol + rho) / norms[j] + sig
-            res = _box_vertices(self.Hn[j], hn, pt, self.eps_v, self.scale, self.wlo, self.whi)
-            if res is False:
-                res = _vertices(self.Hn[j], hn, pt, self.eps_v, self.scale)
+            res = self._relaxed_vertices(j, self.hn[j] + (tol + rho) / norms[j] + sig)
             if res:
                 grown[j] = res
                 glo[j], ghi[j] = res[0].min(0), res[0].max(0)
@@ -1454,16 +1448,21 @@ class _Builder:
         if j in self.grown:
             return self.grown[j]
         out = None
-        if self.V[j] is not None and not self.unbounded[j] and self.tol > 0:
-            pt = self.V[j].mean(0)
-            Hn = self.Hn[j]
-            hn = self.hn[j] + self.tol / np.linalg.norm(self.H[j], axis=1)
-            res = _box_vertices(Hn, hn, pt, self.eps_v, self.scale, self.wlo, self.whi)
-            if res is False:
-                res = _vertices(Hn, hn, pt, self.eps_v, self.scale)
-            out = res if res else None
+        if self.tol > 0:
+            out = self._relaxed_vertices(j, self.hn[j] + self.tol / np.linalg.norm(self.H[j], axis=1))
         self.grown[j] = out
         return out
+
+    def _relaxed_vertices(self, j, hn):
+        """Vertices and incidence of {Hn_j θ ≤ hn} (region j's unit rows with relaxed bounds hn), or None: not
+        available (unbounded or lower-dimensional regions)."""
+        if self.V[j] is None or self.unbounded[j]:
+            return None
+        pt = self.V[j].mean(0)
+        res = _box_vertices(self.Hn[j], hn, pt, self.eps_v, self.scale, self.wlo, self.whi)
+        if res is False:
+            res = _vertices(self.Hn[j], hn, pt, self.eps_v, self.scale)
+        return res if res else None
 
     def _near_part(self, j):
         """(V, lo, hi): vertices of region j grown by tol, cut by the path's general half-spaces (each moved out by
