@@ -18,7 +18,10 @@ Backend-specific options (``SolveOptions.extra``): ``method`` = ``"auto"``
 (default), ``"ldp"`` or ``"nullspace"``; ``shrink`` = radius (scaled units) a
 region needs to count as full-dimensional (default ``tolerances.region / 2``); ``redundancy`` = ``"daqp"`` (default) or
 ``"highs"`` — how undecided rows are tested for redundancy; ``seeds`` =
-``"axes"`` (default: QPs at the centre and ±½ on each axis) or ``"centre"``.
+``"axes"`` (default: QPs at the centre and ±½ on each axis) or ``"centre"``;
+``neighbours`` = ``"touching"`` (default: a full-dimensional region with at
+most four free parameters moves only along the rows that touch it, found
+from its vertices, :mod:`.vertices`) or ``"all"`` (every neighbour is tested).
 """
 
 from __future__ import annotations
@@ -175,8 +178,11 @@ class MPQPBackend:
         seeds = extra.get("seeds", "axes")
         if seeds not in ("axes", "centre"):
             raise BackendError(f"mpqp backend: unknown seeds option {seeds!r} (axes, centre)")
+        neighbours = extra.get("neighbours", "touching")
+        if neighbours not in ("touching", "all"):
+            raise BackendError(f"mpqp backend: unknown neighbours option {neighbours!r} (touching, all)")
         explorer = Explorer(sp, ev, tester, lps, slack, max_regions=options.max_regions, progress=progress,
-                            seeds=seeds)
+                            seeds=seeds, touching=neighbours == "touching")
         redundancy = extra.get("redundancy", "daqp")
         if redundancy not in ("daqp", "highs"):
             raise BackendError(f"mpqp backend: unknown redundancy method {redundancy!r} (daqp, highs)")

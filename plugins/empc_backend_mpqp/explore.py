@@ -31,7 +31,15 @@ the same exclusions):
   the zero rows with a negative constant; the rest take one LDP test
   (:class:`~.lp.FeasibilityTest`), two if non-empty;
 * which sets the box certificate proved EMPTY is kept: it proves rows of the
-  stored regions redundant without a solve (:meth:`Explorer.redundant_rows`).
+  stored regions redundant without a solve (:meth:`Explorer.redundant_rows`);
+* a full-dimensional set with at most four free parameters moves only along
+  the rows that touch its region (:mod:`.vertices`: one Qhull vertex
+  enumeration; a neighbour optimal at a point of the region differs from
+  the set in a row that vanishes there, and the sets optimal at one point
+  are connected among themselves).  The moves it skips would only reach sets
+  that are also reached from elsewhere, or not optimal anywhere; the same
+  vertices settle most rows of the region for the builder.  Lower-dimensional
+  sets, thin regions and Qhull failures keep every move;
   A solver's "infeasible" is not used that way: DAQP can give it for a
   degenerate (nearly parallel, thin) system that is not empty.
 
@@ -52,6 +60,8 @@ from .kkt import LICQ_FAIL, NONUNIQUE, _chol
 from .lp import EMPTY, FULL, LOWDIM
 from .pairs import IMPOSSIBLE, CoActivity
 from .preprocess import ZERO_ROW, _unit_rows
+from .regions import _to_theta
+from .vertices import MAX_DIM, TOUCH, touching
 
 #: How often (in candidates) the progress callback is called.
 PROGRESS_EVERY = 25
@@ -131,10 +141,11 @@ class Explorer:
     sp : scaled program; ev : KKT evaluator; tester : :class:`FeasibilityTest`;
     lps : :class:`LinearPrograms`; slack : zero-row tolerance;
     max_regions : stop after this many full-dimensional sets (None: all);
-    progress : optional ``progress(regions_found, frontier_size)``.
+    progress : optional ``progress(regions_found, frontier_size)``;
+    touching : move from a full-dimensional set only along rows that touch its region (:mod:`.vertices`).
     """
 
-    def __init__(self, sp, ev, tester, lps, slack, max_regions=None, progress=None, seeds="axes"):
+    def __init__(self, sp, ev, tester, lps, slack, max_regions=None, progress=None, seeds="axes", touching=True):
         self.sp, self.ev, self.tester, self.lps = sp, ev, tester, lps
         self.seeds = seeds
         self.slack = slack
@@ -150,18 +161,13 @@ class Explorer:
         # never generated.  Parallel rows whose right-hand sides can meet are
         # NOT masked: they are the lower-dimensional bridges of a4.
         C = sp.A @ sp.A.T if m else np.zeros((0, 0))
-        self.excl = []
-        for i in range(m):
-            mask = 0
-            for j in np.flatnonzero(np.abs(C[i]) >= 1.0 - 1e-12):
-                if j == i:
-                    continue
-                phi = sp.W[i] - np.sign(C[i, j]) * sp.W[j]
-                reach = float(np.abs(phi[1:]).sum())
-                if abs(phi[0]) > reach + 1e-9:
-                    mask |= 1 << int(j)
-            self.excl.append(mask)
-        self.excl_mat = np.array([[(mask >> j) & 1 for j in range(m)] for mask in self.excl], dtype=bool).reshape(m, m)
+        self.excl_mat = np.zeros((m, m), bool)
+        par = np.abs(C) >= 1.0 - 1e-12
+        np.fill_diagonal(par, False)
+        for i, j in np.argwhere(par):
+            phi = sp.W[i] - np.sign(C[i, j]) * sp.W[j]
+            if abs(phi[0]) > float(np.abs(phi[1:]).sum()) + 1e-9:
+                self.excl_mat[i, j] = True
         self.eq_idx = tuple(int(i) for i in np.flatnonzero(sp.eq))
         self.ineq_idx = np.flatnonzero(~sp.eq)
         self.co = CoActivity(sp)
@@ -169,6 +175,10 @@ class Explorer:
         self._addable = ~sp.eq  # equalities are in every set already
         self.batch = hasattr(ev, "add_children")
         self.full_nodes = {}
+        # The neighbour filter (:mod:`.vertices`): a full-dimensional set moves only along rows that touch it.
+        self.prune = touching and self.batch and 1 <= sp.pf <= MAX_DIM
+        # stored set → (touch, facet, facet_theta, ball) when the filter decided it (:meth:`_vertex_facts`)
+        self.facts = {}
 
     # ---------------------------------------------------------------- tests
     def classify(self, act: tuple):
@@ -192,7 +202,7 @@ class Explorer:
         inact = np.ones(sp.m, bool)
         inact[arr] = False
         # which constraint row each region row comes from (the evaluators' order:
-        # λ rows of the active inequalities, then μ rows of the inactive ones; −1: Θ)
+        # λ rows of the active inequalities, then μ rows of the inactive ones; −1 − k: Θ row k)
         order = np.concatenate([arr[~sp.eq[arr]], np.flatnonzero(inact)])
         cached = self.full_nodes.pop(tuple(act), None)
         if cached is not None:
@@ -204,13 +214,54 @@ class Explorer:
             status, G, g, X = self.ev.rows(arr)
             if status != "ok":
                 raise RuntimeError(f"active set {act} was stored but fails {status}")
-        origin = np.concatenate([order, np.full(sp.TG.shape[0], -1)])
+        origin = np.concatenate([order, -1 - np.arange(sp.TG.shape[0])])  # Θ row k: −1 − k
         G, g = np.vstack([G, sp.TG]), np.concatenate([g, sp.Tg])
         # _unit_rows, keeping track of the rows: zero rows (settled: the set is optimal) go
         nrm = np.sqrt(np.einsum("rk,rk->r", G, G))
         keep = nrm > ZERO_ROW * np.maximum(1.0, np.abs(g))
         nrm = nrm[keep]
         return arr, G[keep] / nrm[:, None], g[keep] / nrm, X, origin[keep]
+
+    def _vertex_facts(self, Phi):
+        """What the vertices of a full-dimensional set's region tell (:mod:`.vertices`), or None.
+
+        ``Phi`` are the set's affine functions (≥ 0 in the region); the rows
+        are those of :meth:`classify` with the Θ rows.  Returns ``(touch,
+        redundant, facet, theta)``: per constraint row, whether its region row
+        touches the region (a zero row touches when its constant is nearly
+        zero: the move is optimal on all of the region), whether it is
+        redundant and whether it holds a facet; ``theta`` = (redundant,
+        facet, ball) for the Θ rows and the region's Chebyshev ball
+        ``(radius, centre)`` in θ units, which the region builder reuses.
+        """
+        sp = self.sp
+        idx = self.ineq_idx
+        G = -Phi[idx, 1:]
+        g = Phi[idx, 0]
+        nrm = np.sqrt(np.einsum("rk,rk->r", G, G))
+        zero = nrm <= ZERO_ROW * np.maximum(1.0, np.abs(g))
+        live = ~zero
+        Gl = np.vstack([G[live] / nrm[live, None], sp.TG])
+        gl = np.concatenate([g[live] / nrm[live], sp.Tg])
+        Hth, hth = _to_theta(sp, Gl, gl)
+        r, cf = self.lps.ball(Hth, hth, cap=np.inf)
+        D = sp.half[sp.free]
+        found = None
+        if r is not None and r > 0:
+            found = touching(Gl, gl, (cf - sp.mid[sp.free]) / D, r / float(D.max()))
+        if found is None:
+            self.stats["unfiltered"] = self.stats.get("unfiltered", 0) + 1
+            return None
+        t, f, red = found
+        nl = int(live.sum())
+        touch = np.zeros(sp.m, bool)
+        touch[idx[live]] = t[:nl]
+        touch[idx[zero]] = g[zero] <= TOUCH
+        facet = np.zeros(sp.m, bool)
+        facet[idx[live]] = f[:nl]
+        redundant = np.zeros(sp.m, bool)
+        redundant[idx[live]] = red[:nl]
+        return touch, redundant, facet, (red[nl:], f[nl:], (r, cf))
 
     def _phi_tests(self, Phi3):
         """(statuses, tests) for :meth:`_test_phi`: PROVEN_EMPTY where the box certificate settles it, and
@@ -436,15 +487,18 @@ class Explorer:
             else:
                 stats["optimal_lowdim"] += 1
 
-        def expand(tup, mask, nd):
-            """Classify every unseen neighbour of the optimal LICQ set ``tup`` in one batch."""
+        def expand(tup, mask, nd, touch=None):
+            """Classify every unseen neighbour of the optimal LICQ set ``tup`` in one batch.
+
+            ``touch`` (bool per row, full-dimensional sets): only the moves along rows that touch the region.
+            """
             self.co.mark_possible([i for i in tup if i not in eqset])
             kids, blocks = [], []
             # A∖{i}
             pos = []
             for k, i in enumerate(tup):
                 cm = mask ^ bits[i]
-                if i not in eqset and cm not in seen:
+                if i not in eqset and cm not in seen and (touch is None or touch[i]):
                     seen[cm] = False
                     pos.append(k)
                     kids.append((tup[:k] + tup[k + 1:], cm))
@@ -452,7 +506,13 @@ class Explorer:
                 tick(len(pos))
                 blocks.append(ev.remove_children(nd, np.asarray(pos, np.intp)))
             # A∪{j}
-            J = [int(j) for j in self._superset_rows(tup, mask) if (mask | bits[j]) not in seen] if len(tup) <= n else []
+            if len(tup) > n:
+                J = []
+            elif touch is None:
+                J = [int(j) for j in self._superset_rows(tup, mask) if (mask | bits[j]) not in seen]
+            else:
+                # a touching row is active together with A at a point of the region: no pair test needed
+                J = [int(j) for j in np.flatnonzero(touch) if not mask & bits[j] and (mask | bits[j]) not in seen]
             if J:
                 for j in J:
                     seen[mask | bits[j]] = False
@@ -572,9 +632,15 @@ class Explorer:
                 if len(tup) <= n:
                     push_supersets(tup, mask)
                 return
+            touch = None
             if st == FULL:
                 self.full_nodes[tup] = (nd["X"], nd["Phi"])
-            expand(tup, mask, nd)
+                if self.prune:
+                    facts = self._vertex_facts(nd["Phi"])
+                    if facts is not None:
+                        self.facts[tup] = facts
+                        touch = facts[0]
+            expand(tup, mask, nd, touch)
 
         def node_of(tup):
             return ev.node(np.fromiter(tup, dtype=np.intp, count=len(tup))) if len(tup) <= n else None
@@ -622,7 +688,7 @@ class Explorer:
         stats["visited"] = len(seen)
         stats["coactivity_solves"] = self.co.solves
         stats["coactivity_highs"] = self.co.highs_solves
-        stats["dead_rows"] = int(self.co.dead.sum())
+        stats["dead_rows"] = int(self.co.dead.sum()) if self.co.dead_known else None
         if self.progress is not None:
             self.progress(len(found), len(queue))
         return sorted(found)
@@ -661,7 +727,10 @@ class Explorer:
         So when that neighbour was proven EMPTY (by the box certificate, with
         rows relaxed by the slack), or row j can never be active together
         with A (dead, structurally or by :mod:`.pairs`), the row's hyperplane
-        misses P_A and the row is strictly redundant.  Returns a boolean array
+        misses P_A and the row is strictly redundant.  When the region's
+        vertices are known (:meth:`_vertex_facts`), rows with fewer than p of
+        them on their hyperplane hold no facet and are redundant too (not
+        only strictly).  Returns a boolean array
         over rows.
         """
         sp = self.sp
@@ -676,6 +745,10 @@ class Explorer:
                 continue
             nb = mask ^ bits[r] if mask & bits[r] else mask | bits[r]
             out[r] = seen.get(nb, False)
+        facts = self.facts.get(tuple(act))
+        if facts is not None:
+            # rows that hold no facet by the region's vertices (:mod:`.vertices`)
+            return out | (facts[1] & ~sp.eq)
         arr = np.fromiter(act, dtype=np.intp, count=len(act))
         inact = np.ones(sp.m, bool)
         inact[arr] = False

@@ -65,12 +65,24 @@ class CoActivity:
         self.solves = 0
         self.highs_solves = 0
         self._h = None
-        # dead rows: inequality rows that can be active nowhere
-        self.dead = np.zeros(m, bool)
-        for j in np.flatnonzero(~sp.eq):
-            self.dead[j] = not self._feasible((int(j),))
-        self.state[self.dead, :] = IMPOSSIBLE
-        self.state[:, self.dead] = IMPOSSIBLE
+        self._dead = None
+
+    @property
+    def dead(self) -> np.ndarray:
+        """Inequality rows that can be active nowhere in Θ (bool per row), tested on first use."""
+        if self._dead is None:
+            dead = np.zeros(self.sp.m, bool)
+            for j in np.flatnonzero(~self.sp.eq):
+                dead[j] = not self._feasible((int(j),))
+            self.state[dead, :] = IMPOSSIBLE
+            self.state[:, dead] = IMPOSSIBLE
+            self._dead = dead
+        return self._dead
+
+    @property
+    def dead_known(self) -> bool:
+        """Whether :attr:`dead` has been computed (the explorer's statistics do not force it)."""
+        return self._dead is not None
 
     def _feasible(self, rows) -> bool:
         """Can all ``rows`` be active (within δ) at one t ∈ Θ?  Undecided counts as yes.

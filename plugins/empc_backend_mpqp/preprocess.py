@@ -162,16 +162,30 @@ def scale_program(program, tol_abs: float = 1e-8) -> ScaledProgram:
     groups, keep = [], []
     assigned = np.full(idx.size, -1)
     order = np.concatenate([np.flatnonzero(eqn), np.flatnonzero(~eqn)])  # equalities absorb first
+    # Rows within DUPLICATE of each other (max-abs) project within ‖v‖₁·DUPLICATE on any v: only
+    # rows whose projections are that close are compared entry by entry (usually none).
+    v = np.linspace(1.0, 2.0, data.shape[1])
+    proj = data @ v
+    reach = DUPLICATE * float(v.sum()) * (1 + 1e-6) + 1e-13 * float(np.abs(proj).max(initial=0.0))
+    sorted_proj = np.sort(proj)
+    by_proj = np.argsort(proj)
+
+    def near(value):
+        return by_proj[np.searchsorted(sorted_proj, value - reach):np.searchsorted(sorted_proj, value + reach, "right")]
+
     for pos in order:
         if assigned[pos] >= 0:
             continue
         assigned[pos] = len(keep)
-        diff = np.abs(data - data[pos]).max(axis=1) <= DUPLICATE
+        cand = near(proj[pos])
         if eqn[pos]:
-            diff |= np.abs(data + data[pos]).max(axis=1) <= DUPLICATE
+            cand = np.concatenate([cand, near(-proj[pos])])
+        diff = np.abs(data[cand] - data[pos]).max(axis=1) <= DUPLICATE
+        if eqn[pos]:
+            diff |= np.abs(data[cand] + data[pos]).max(axis=1) <= DUPLICATE
         # An equality duplicate of an inequality makes the group an equality;
         # handled because equalities come first in `order`.
-        members = [j for j in np.flatnonzero(diff & (assigned < 0))]
+        members = sorted(set(int(j) for j in cand[diff & (assigned[cand] < 0)]))
         for j in members:
             assigned[j] = len(keep)
         keep.append(pos)

@@ -6,9 +6,12 @@ Redundant rows are removed with as few solves as possible (ALGORITHMS.md (e)):
 1. zero rows (settled by their constant, already done by the caller);
 2. parallel rows by a quantised hash, keeping the tightest;
 3. the box test: aᵀt ≤ b is implied by [−1, 1]^p when ‖a‖₁ ≤ b;
-4. the exploration's certificate: the row λ_i ≥ 0 (μ_j ≥ 0) is strictly
-   redundant when the neighbour A∖{i} (A∪{j}) was proven EMPTY or can never
-   be active (:meth:`~.explore.Explorer.redundant_rows`) — most μ rows;
+4. the exploration's certificates (:meth:`~.explore.Explorer.redundant_rows`):
+   the row λ_i ≥ 0 (μ_j ≥ 0) is strictly redundant when the neighbour A∖{i}
+   (A∪{j}) was proven EMPTY or can never be active; and when the explorer
+   enumerated the region's vertices (:mod:`.vertices`), a row with fewer
+   than p vertices on it holds no facet, and one whose vertices span a
+   facet is kept without a solve;
 5. a ray-shooting certificate: from the Chebyshev centre, the first row hit
    along a direction is a facet, so it needs no solve;
 6. one test for each row that is still undecided: is {other rows, row i
@@ -107,13 +110,17 @@ def _nonredundant_daqp(G, g, centre, check, lps):
     return np.asarray(kept, int)
 
 
-def minimal_rows(G, g, nbox, centre, lps, method="daqp", known=None):
+def minimal_rows(G, g, nbox, centre, lps, method="daqp", known=None, facets=None):
     """Irredundant subsystem of unit rows G t ≤ g (the first ``nbox`` are the box).
 
     ``centre`` must be an interior point (the Chebyshev centre); ``known``
-    (optional, bool per row) marks rows already proven strictly redundant
-    (they never touch the polytope, so dropping them changes no other test).
-    Returns the index array into G.
+    (optional, bool per row) marks rows already proven to hold no facet —
+    strictly redundant ones (they never touch the polytope) or, from the
+    region's vertices, ones touching only a lower-dimensional face — so
+    dropping all of them at once leaves the polytope and every other test
+    unchanged;
+    ``facets`` (optional, bool per row) rows known to hold a facet (from the
+    region's vertices).  Returns the index array into G.
     """
     idx = _merge_parallel(G, g)
     boxred = (idx >= nbox) & (np.abs(G[idx]).sum(axis=1) <= g[idx] + REDUNDANT)
@@ -122,8 +129,10 @@ def minimal_rows(G, g, nbox, centre, lps, method="daqp", known=None):
     idx = idx[~boxred]
     Gs, gs = G[idx], g[idx]
     p = G.shape[1]
-    dirs = np.vstack([Gs, np.eye(p), -np.eye(p)])
-    sure = _ray_certified(Gs, gs, centre, dirs)
+    sure = set(np.flatnonzero(facets[idx]).tolist()) if facets is not None else set()
+    if len(sure) < len(idx):
+        dirs = np.vstack([Gs, np.eye(p), -np.eye(p)])
+        sure |= _ray_certified(Gs, gs, centre, dirs)
     check = np.array([i for i in range(len(idx)) if i not in sure], dtype=int)
     if method == "highs":
         kept = lps.nonredundant(Gs, gs, check, REDUNDANT)
@@ -148,8 +157,13 @@ def build_region(sp, ev, explorer, act: tuple, lps, method="daqp") -> CriticalRe
 
 
 def build_inputs(explorer, act: tuple):
-    """What :func:`region_from_rows` needs from the exploration (its rows and redundancy certificate)."""
-    return explorer.region_rows(act), explorer.redundant_rows(act)
+    """What :func:`region_from_rows` needs from the exploration.
+
+    Its rows, the redundancy certificate and, when the explorer computed the
+    region's vertices, ``(facet, (theta_redundant, theta_facet, ball))`` (else None).
+    """
+    facts = explorer.facts.get(tuple(act))
+    return explorer.region_rows(act), explorer.redundant_rows(act), None if facts is None else facts[2:]
 
 
 def build_batch(shared, batch):
@@ -167,27 +181,36 @@ def build_batch(shared, batch):
 
 
 def region_from_rows(sp, ev, inputs, lps, method="daqp") -> CriticalRegion:
-    """The critical region from its rows ``(arr, G, g, X, origin)`` and the certified-redundant mask."""
-    (arr, G, g, X, origin), certified = inputs
+    """The critical region from :func:`build_inputs`: rows ``(arr, G, g, X, origin)``, certificates, vertex facts."""
+    (arr, G, g, X, origin), certified, facts = inputs
     # Box rows first: the box test assumes they are part of the system.
     isbox = _matches_box(G)
     order = np.argsort(~isbox, kind="stable")
     G, g, origin = G[order], g[order], origin[order]
     nbox = int(isbox.sum())
     known = (origin >= 0) & certified[np.maximum(origin, 0)]
+    facets = ball = None
+    if facts is not None:
+        facet, (theta_redundant, theta_facet, ball) = facts
+        th = np.maximum(-1 - origin, 0)
+        facets = np.where(origin >= 0, facet[np.maximum(origin, 0)], theta_facet[th])
+        known |= (origin < 0) & theta_redundant[th]
 
     free, mid, half = sp.free, sp.mid, sp.half
     p, D = mid.size, half[free]
     # Chebyshev ball in θ units; redundant rows do not change it, so it is
     # computed on the full system and its centre serves the ray test too.
     Hall, hall = _to_theta(sp, G, g)
-    r, cf = lps.ball(Hall, hall, cap=np.inf)
+    r, cf = ball if ball is not None else lps.ball(Hall, hall, cap=np.inf)
     if r is None or r <= 0:
         r, ct = lps.ball(G, g, cap=1.0)
         cf = mid[free] + D * ct
         r = float(r * D.min())
     centre_t = (cf - mid[free]) / D
-    keep = minimal_rows(G, g, nbox, centre_t, lps, method, known)
+    if facets is not None and not np.any(~known & ~facets):
+        keep = np.flatnonzero(facets)  # every row settled by the vertices: what minimal_rows would return
+    else:
+        keep = minimal_rows(G, g, nbox, centre_t, lps, method, known, facets)
     Hf, hr = Hall[keep], hall[keep]  # _to_theta works row by row
     Hth = np.zeros((Hf.shape[0], p))
     Hth[:, free] = Hf

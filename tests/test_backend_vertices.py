@@ -1,0 +1,117 @@
+"""The mpqp backend's neighbour filter (:mod:`empc_backend_mpqp.vertices`).
+
+A full-dimensional region moves only along rows that touch it, and its
+vertices settle which rows are redundant and which hold facets.  Checked
+here: the vertex facts on polytopes drawn by hand, and that the filter finds
+exactly the partition the unfiltered exploration finds — same active sets,
+same laws — on the conformance problems and on seeded degenerate ones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import conformance_problems as cp
+from empc_backend_mpqp import backend
+from empc_backend_mpqp.vertices import touching
+from empc_cli.plugin_api import SolveOptions
+from empc_cli.program import MPQP
+
+SQUARE_G = np.array([[1.0, 0], [-1, 0], [0, 1], [0, -1]])
+
+
+def _unit(G, g):
+    n = np.linalg.norm(G, axis=1)
+    return G / n[:, None], g / n
+
+
+def test_square_with_weak_duplicate_and_far_rows():
+    # the square |t| ≤ ½ plus: x + y ≤ 1 through the corner (½, ½) only; a copy of x ≤ ½;
+    # x ≤ 0.9 (never touches); x − y ≤ 1 + 1e-8 (slack 1e-8 at a corner: touches, holds no facet)
+    G = np.vstack([SQUARE_G, [[1, 1], [1, 0], [1, 0], [1, -1]]])
+    g = np.r_[0.5 * np.ones(4), 1.0, 0.5, 0.9, 1.0 + 1e-8]
+    G, g = _unit(G, g)
+    touch, facet, redundant = touching(G, g, np.zeros(2), 0.5)
+    assert touch.tolist() == [True, True, True, True, True, True, False, True]
+    assert redundant.tolist() == [False, False, False, False, True, False, True, True]
+    # of the two copies of x ≤ ½ Qhull keeps one, the facet; the other is left to the builder (which merges it)
+    assert facet.tolist() == [True, True, True, True, False, False, False, False]
+
+
+def test_triangle_in_three_dimensions():
+    # the simplex t ≥ 0, Σt ≤ 1, with t₃ ≤ 0.5 cutting a facet and t₁ ≤ 2 far away
+    G = np.vstack([-np.eye(3), np.ones((1, 3)), [[0, 0, 1], [1, 0, 0]]])
+    g = np.r_[0, 0, 0, 1, 0.5, 2]
+    G, g = _unit(G, g)
+    touch, facet, redundant = touching(G, g, np.full(3, 0.2), 0.1)
+    assert facet.tolist() == [True, True, True, True, True, False]
+    assert touch.tolist() == [True] * 5 + [False]
+    assert redundant.tolist() == [False] * 5 + [True]
+
+
+def test_interval():
+    G = np.array([[1.0], [-1.0], [1.0], [-1.0]])
+    g = np.array([0.5, 0.5, 0.5 + 1e-3, 2.0])
+    touch, facet, redundant = touching(G, g, np.zeros(1), 0.5)
+    assert touch.tolist() == [True, True, False, False]
+    assert facet.tolist() == [True, True, False, False]
+    assert redundant.tolist() == [False, False, True, True]
+
+
+def test_undecided_regions_get_no_filter():
+    G, g = _unit(SQUARE_G, 0.5 * np.ones(4))
+    assert touching(G, g, np.zeros(2), 1e-12) is None  # thinner than the filter trusts
+    assert touching(np.zeros((2, 7)), np.ones(2), np.zeros(7), 1.0) is None  # beyond its dimensions
+
+
+def _same_partition(P):
+    a = backend.solve(P, SolveOptions(extra={"neighbours": "all"}))
+    b = backend.solve(P, SolveOptions())
+    assert [r.active for r in a.regions] == [r.active for r in b.regions]
+    for x, y in zip(a.regions, b.regions):
+        assert np.allclose(x.K, y.K, atol=1e-9) and np.allclose(x.k, y.k, atol=1e-9)
+        assert abs(x.radius - y.radius) <= 1e-9 * max(1.0, x.radius)
+    return a, b
+
+
+@pytest.mark.parametrize("case", [c for c in cp.all_cases() if c.program.n_theta <= 4], ids=lambda c: c.name)
+def test_filter_finds_the_unfiltered_partition(case):
+    _same_partition(case.program)
+
+
+def _degenerate(seed):
+    """Seeded mpQPs with repeated, opposite and scaled rows and integer data (many rows meet at vertices)."""
+    rng = np.random.default_rng(seed)
+    nz, p, m = int(rng.integers(2, 7)), int(rng.integers(1, 5)), int(rng.integers(6, 22))
+    M = rng.standard_normal((nz, nz))
+    A, S = rng.standard_normal((m, nz)), rng.standard_normal((m, p))
+    A[1], S[1] = A[0], S[0]
+    A[2] = -A[0]
+    A[3], S[3] = 2 * A[0], 2 * S[0]
+    b = 1 + rng.random(m)
+    b[1], b[3] = b[0], 2 * b[0]
+    if seed % 2:
+        b[:] = 1.0
+        S = np.round(S)
+    return MPQP.create(M.T @ M + 0.1 * np.eye(nz), rng.standard_normal((nz, p)), rng.standard_normal(nz),
+                       A, b, S, -np.ones(p), np.ones(p))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_filter_on_degenerate_problems(seed):
+    _same_partition(_degenerate(seed))
+
+
+def test_filter_tests_fewer_candidates():
+    P = cp.double_integrator(6).program
+    a, b = _same_partition(P)
+    assert b.stats["candidates"] < a.stats["candidates"] / 2
+    assert "unfiltered" not in b.stats
+
+
+def test_unknown_neighbours_option():
+    from empc_cli.errors import BackendError
+
+    with pytest.raises(BackendError, match="neighbours"):
+        backend.solve(cp.scalar_clip().program, SolveOptions(extra={"neighbours": "some"}))
