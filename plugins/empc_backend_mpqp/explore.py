@@ -164,10 +164,10 @@ class Explorer:
         self.excl_mat = np.zeros((m, m), bool)
         par = np.abs(C) >= 1.0 - 1e-12
         np.fill_diagonal(par, False)
-        for i, j in np.argwhere(par):
-            phi = sp.W[i] - np.sign(C[i, j]) * sp.W[j]
-            if abs(phi[0]) > float(np.abs(phi[1:]).sum()) + 1e-9:
-                self.excl_mat[i, j] = True
+        i, j = np.nonzero(par)
+        phi = sp.W[i] - np.sign(C[i, j])[:, None] * sp.W[j]
+        never = np.abs(phi[:, 0]) > np.abs(phi[:, 1:]).sum(axis=1) + 1e-9
+        self.excl_mat[i[never], j[never]] = True
         self.eq_idx = tuple(int(i) for i in np.flatnonzero(sp.eq))
         self.ineq_idx = np.flatnonzero(~sp.eq)
         self.co = CoActivity(sp)

@@ -84,6 +84,7 @@ class LDPEvaluator:
         # M = A L⁻ᵀ  ⇔  Mᵀ = L⁻¹ Aᵀ.
         M = _solve_lower(L, sp.A.T).T
         self.V = cho_solve((L, True), sp.Q)  # H⁻¹ q(t)
+        self.LinvT = np.linalg.inv(L.T)  # z from u: one product per region (L is well conditioned, MAX_COND)
         D = sp.W + sp.A @ self.V  # d(t) = w(t) + A H⁻¹ q(t)
         nrm = np.linalg.norm(M, axis=1)
         self.nrm = nrm
@@ -128,7 +129,7 @@ class LDPEvaluator:
         multipliers of the unit rows A_i z ≤ w_i(t).
         """
         u = self.M[act].T @ X  # u = −M_Aᵀ λ̂ with λ̂ = −X
-        Z = np.linalg.solve(self.L.T, u) - self.V
+        Z = self.LinvT @ u - self.V
         Lam = -X / self.nrm[act, None]
         return Z, Lam
 

@@ -35,13 +35,20 @@ class LinearPrograms:
     """Dense LPs on one reusable HiGHS instance (output switched off)."""
 
     def __init__(self):
-        self.h = new_highs()
-        self.h.setOptionValue("output_flag", False)
+        self._h = None
         self.count = 0
         self.daqp_lps = 0
         self.ball_fallbacks = 0
         self._zero_h = {}
         self.lp_settings = dict(primal_tol=1e-10, eps_prox=1e-2, iter_limit=5000)
+
+    @property
+    def h(self):
+        """The HiGHS instance, made on first use (most explorations need no true LP)."""
+        if self._h is None:
+            self._h = new_highs()
+            self._h.setOptionValue("output_flag", False)
+        return self._h
 
     def _pass(self, cost, lo, up, A, rlo, rup, maximize: bool):
         """Load the LP  opt cost'x  s.t. rlo ≤ A x ≤ rup, lo ≤ x ≤ up (A dense)."""

@@ -110,7 +110,9 @@ def scale_program(program, tol_abs: float = 1e-8) -> ScaledProgram:
     mid = 0.5 * (lb + ub)
     half = 0.5 * (ub - lb)
     free = np.flatnonzero(half > 1e-12 * np.maximum(1.0, np.abs(mid)))
-    half = np.where(np.isin(np.arange(lb.size), free), half, 0.0)
+    isfree = np.zeros(lb.size, bool)
+    isfree[free] = True
+    half = np.where(isfree, half, 0.0)
     D = half[free]
 
     H = np.array(program.H, float)
@@ -173,10 +175,18 @@ def scale_program(program, tol_abs: float = 1e-8) -> ScaledProgram:
     def near(value):
         return by_proj[np.searchsorted(sorted_proj, value - reach):np.searchsorted(sorted_proj, value + reach, "right")]
 
+    # a row whose projection is near no other row's (nor, for an equality, the negated projections) is alone
+    width = np.searchsorted(sorted_proj, proj + reach, "right") - np.searchsorted(sorted_proj, proj - reach)
+    width_neg = np.searchsorted(sorted_proj, -proj + reach, "right") - np.searchsorted(sorted_proj, -proj - reach)
+    alone = (width == 1) & (~eqn | (width_neg == 0))
     for pos in order:
         if assigned[pos] >= 0:
             continue
         assigned[pos] = len(keep)
+        if alone[pos]:
+            keep.append(pos)
+            groups.append((int(idx[pos]),))
+            continue
         cand = near(proj[pos])
         if eqn[pos]:
             cand = np.concatenate([cand, near(-proj[pos])])

@@ -232,7 +232,7 @@ def region_from_rows(sp, ev, inputs, lps, method="daqp") -> CriticalRegion:
     extra = {
         "multipliers": (Lk, lk),
         "duplicate_active": tuple(sorted(j for i in arr for j in sp.groups[i][1:])),
-        "fixed_parameters": tuple(int(i) for i in np.flatnonzero(half == 0)),  # preprocess zeroes their half
+        "fixed_parameters": tuple(sorted(set(range(p)) - set(free.tolist()))),  # the parameters preprocess fixed
     }
     return CriticalRegion(Hth, hr, K, k, active, point, float(r), extra)
 

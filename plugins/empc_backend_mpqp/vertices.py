@@ -128,8 +128,8 @@ def touching(G: np.ndarray, g: np.ndarray, centre: np.ndarray, radius: float):
         rel[~Tc] = 0.0
         if p == 2:
             span = np.abs(rel).max(axis=(1, 2))
-        else:
-            span = np.linalg.svd(rel, compute_uv=False)[:, p - 2]
+        else:  # the (p − 1)-th singular value, from the p × p Gram matrices
+            span = np.sqrt(np.maximum(np.linalg.eigvalsh(np.einsum("cvi,cvj->cij", rel, rel))[:, 1], 0.0))
         cand = cand[span > FACET_EXTENT]
     touch = np.zeros(m, bool)
     touch[rows] = low <= TOUCH
