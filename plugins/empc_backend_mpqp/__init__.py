@@ -194,19 +194,24 @@ class MPQPBackend:
             sets = explorer.run(pool if pool.parallel else None)
             lp_before = lps.count
             t_build = time.perf_counter()
-            if pool.parallel and len(sets) >= PARALLEL_MIN_REGIONS:
+            # regions the vertex filter settled are cheap to build here; the others' LPs go to the
+            # workers when there are enough of them (either way a region is a function of its inputs)
+            heavy = [act for act in sets if act not in explorer.facts]
+            built = {}
+            if pool.parallel and len(heavy) >= PARALLEL_MIN_REGIONS:
                 # the rows and certificates come from the explorer (here); the LPs run in the workers
-                inputs = [build_inputs(explorer, act) for act in sets]
+                inputs = [build_inputs(explorer, act) for act in heavy]
                 size = max(64, -(-len(inputs) // (4 * jobs)))
                 batches = [inputs[i:i + size] for i in range(0, len(inputs), size)]
-                regions = []
+                regs_heavy = []
                 for regs, counts in pool.map(build_batch, (sp, ev, redundancy), batches, chunksize=1):
-                    regions.extend(regs)
+                    regs_heavy.extend(regs)
                     lps.count += counts["count"]
                     lps.daqp_lps += counts["daqp_lps"]
                     lps.ball_fallbacks += counts["ball_fallbacks"]
-            else:
-                regions = [build_region(sp, ev, explorer, act, lps, redundancy) for act in sets]
+                built = dict(zip(heavy, regs_heavy))
+            regions = [built[act] if act in built else build_region(sp, ev, explorer, act, lps, redundancy)
+                       for act in sets]
         regions.sort(key=lambda r: r.active)
         stats.update(explorer.stats)
         stats.update(

@@ -103,9 +103,63 @@ class _Optimal:
         self.tup, self.mask, self.status = tup, mask, status
 
 
-def _factorize(ev, tups):
-    """Worker: :meth:`LDPEvaluator.node` of each set (a function of the set alone)."""
-    return [ev.node(np.fromiter(t, dtype=np.intp, count=len(t))) for t in tups]
+def vertex_facts(sp, Phi, lps):
+    """What the vertices of a full-dimensional set's region tell (:mod:`.vertices`), or None when undecided.
+
+    ``Phi`` are the set's affine functions (≥ 0 in the region); the rows
+    are those of :meth:`Explorer.classify` with the Θ rows.  Returns
+    ``(touch, redundant, facet, theta)``: per constraint row, whether its
+    region row touches the region (a zero row touches when its constant is
+    nearly zero: the move is optimal on all of the region), whether it is
+    redundant and whether it holds a facet; ``theta`` = (redundant, facet,
+    ball) for the Θ rows and the region's Chebyshev ball ``(radius,
+    centre)`` in θ units, which the region builder reuses.  A function of
+    the set alone (the LPs start cold), so workers may compute it.
+    """
+    idx = np.flatnonzero(~sp.eq)
+    G = -Phi[idx, 1:]
+    g = Phi[idx, 0]
+    nrm = np.sqrt(np.einsum("rk,rk->r", G, G))
+    zero = nrm <= ZERO_ROW * np.maximum(1.0, np.abs(g))
+    live = ~zero
+    Gl = np.vstack([G[live] / nrm[live, None], sp.TG])
+    gl = np.concatenate([g[live] / nrm[live], sp.Tg])
+    Hth, hth = _to_theta(sp, Gl, gl)
+    r, cf = lps.ball(Hth, hth, cap=np.inf)
+    D = sp.half[sp.free]
+    found = None
+    if r is not None and r > 0:
+        found = touching(Gl, gl, (cf - sp.mid[sp.free]) / D, r / float(D.max()))
+    if found is None:
+        return None
+    t, f, red = found
+    nl = int(live.sum())
+    touch = np.zeros(sp.m, bool)
+    touch[idx[live]] = t[:nl]
+    touch[idx[zero]] = g[zero] <= TOUCH
+    facet = np.zeros(sp.m, bool)
+    facet[idx[live]] = f[:nl]
+    redundant = np.zeros(sp.m, bool)
+    redundant[idx[live]] = red[:nl]
+    return touch, redundant, facet, (red[nl:], f[nl:], (r, cf))
+
+
+_LPS = {}  # the worker's LinearPrograms (every LP it solves starts cold)
+
+
+def _factorize(ev, items):
+    """Worker: :meth:`LDPEvaluator.node` of each set and, for sets known to be full-dimensional (flag
+    True), :func:`vertex_facts` too — ``(node, facts or None)``, functions of the set alone."""
+    from .lp import LinearPrograms
+
+    lps = _LPS.get("lps")
+    if lps is None:
+        lps = _LPS["lps"] = LinearPrograms()
+    out = []
+    for t, want in items:
+        nd = ev.node(np.fromiter(t, dtype=np.intp, count=len(t)))
+        out.append((nd, vertex_facts(ev.sp, nd["Phi"], lps) if want and nd is not None else None))
+    return out
 
 
 _TESTERS = {}
@@ -223,45 +277,11 @@ class Explorer:
         return arr, G[keep] / nrm[:, None], g[keep] / nrm, X, origin[keep]
 
     def _vertex_facts(self, Phi):
-        """What the vertices of a full-dimensional set's region tell (:mod:`.vertices`), or None.
-
-        ``Phi`` are the set's affine functions (≥ 0 in the region); the rows
-        are those of :meth:`classify` with the Θ rows.  Returns ``(touch,
-        redundant, facet, theta)``: per constraint row, whether its region row
-        touches the region (a zero row touches when its constant is nearly
-        zero: the move is optimal on all of the region), whether it is
-        redundant and whether it holds a facet; ``theta`` = (redundant,
-        facet, ball) for the Θ rows and the region's Chebyshev ball
-        ``(radius, centre)`` in θ units, which the region builder reuses.
-        """
-        sp = self.sp
-        idx = self.ineq_idx
-        G = -Phi[idx, 1:]
-        g = Phi[idx, 0]
-        nrm = np.sqrt(np.einsum("rk,rk->r", G, G))
-        zero = nrm <= ZERO_ROW * np.maximum(1.0, np.abs(g))
-        live = ~zero
-        Gl = np.vstack([G[live] / nrm[live, None], sp.TG])
-        gl = np.concatenate([g[live] / nrm[live], sp.Tg])
-        Hth, hth = _to_theta(sp, Gl, gl)
-        r, cf = self.lps.ball(Hth, hth, cap=np.inf)
-        D = sp.half[sp.free]
-        found = None
-        if r is not None and r > 0:
-            found = touching(Gl, gl, (cf - sp.mid[sp.free]) / D, r / float(D.max()))
-        if found is None:
+        """:func:`vertex_facts` of a full-dimensional set (counted in ``stats["unfiltered"]`` when undecided)."""
+        facts = vertex_facts(self.sp, Phi, self.lps)
+        if facts is None:
             self.stats["unfiltered"] = self.stats.get("unfiltered", 0) + 1
-            return None
-        t, f, red = found
-        nl = int(live.sum())
-        touch = np.zeros(sp.m, bool)
-        touch[idx[live]] = t[:nl]
-        touch[idx[zero]] = g[zero] <= TOUCH
-        facet = np.zeros(sp.m, bool)
-        facet[idx[live]] = f[:nl]
-        redundant = np.zeros(sp.m, bool)
-        redundant[idx[live]] = red[:nl]
-        return touch, redundant, facet, (red[nl:], f[nl:], (r, cf))
+        return facts
 
     def _phi_tests(self, Phi3):
         """(statuses, tests) for :meth:`_test_phi`: PROVEN_EMPTY where the box certificate settles it, and
@@ -601,8 +621,9 @@ class Explorer:
                 mask |= bits[i]
             push(tup, mask)
 
-        def step(item, nd):
-            """One popped set (``nd``: its factorization, None when LICQ fails or |A| > n)."""
+        def step(item, nd, pre=False, facts=None):
+            """One popped set (``nd``: its factorization, None when LICQ fails or |A| > n; ``pre``:
+            ``facts`` are its :func:`vertex_facts`, computed by a worker)."""
             tup, mask, ready = item
             if ready is None:
                 tick()
@@ -636,7 +657,10 @@ class Explorer:
             if st == FULL:
                 self.full_nodes[tup] = (nd["X"], nd["Phi"])
                 if self.prune:
-                    facts = self._vertex_facts(nd["Phi"])
+                    if not pre:
+                        facts = self._vertex_facts(nd["Phi"])
+                    elif facts is None:
+                        stats["unfiltered"] = stats.get("unfiltered", 0) + 1
                     if facts is not None:
                         self.facts[tup] = facts
                         touch = facts[0]
@@ -659,14 +683,19 @@ class Explorer:
                 items = [queue.popleft() for _ in range(min(size, len(queue)))]
                 self.stats["batches"] = self.stats.get("batches", 0) + 1
                 want = [i for i, it in enumerate(items) if len(it[0]) <= n]
+                # sets already classified FULL get their vertex facts in the workers too
+                pre = [self.prune and items[i][2] == FULL for i in want]
                 nodes = [None] * len(items)
-                for i, nd in zip(want, _pool_map(pool, _factorize, ev, [items[i][0] for i in want], jobs)):
-                    nodes[i] = nd
+                facts = [None] * len(items)
+                ready = [False] * len(items)
+                work = [(items[i][0], w) for i, w in zip(want, pre)]
+                for i, w, (nd, fa) in zip(want, pre, _pool_map(pool, _factorize, ev, work, jobs)):
+                    nodes[i], facts[i], ready[i] = nd, fa, w
                 log = []
                 target[0], log_mode[0] = log, True
                 try:
-                    for item, nd in zip(items, nodes):
-                        step(item, nd)
+                    for item, nd, pr, fa in zip(items, nodes, ready, facts):
+                        step(item, nd, pr, fa)
                 finally:
                     target[0], log_mode[0] = queue, False
                 shared = (self.tester.shrink, self.tester.slack)
