@@ -31,7 +31,9 @@ the same exclusions):
   the zero rows with a negative constant; the rest take one LDP test
   (:class:`~.lp.FeasibilityTest`), two if non-empty;
 * which sets the box certificate proved EMPTY is kept: it proves rows of the
-  stored regions redundant without a solve (:meth:`Explorer.redundant_rows`);
+  stored regions redundant without a solve (:meth:`Explorer.redundant_rows`).
+  A solver's "infeasible" is not used that way: DAQP can give it for a
+  degenerate (nearly parallel, thin) system that is not empty;
 * a full-dimensional set with at most four free parameters moves only along
   the rows that touch its region (:mod:`.vertices`: one Qhull vertex
   enumeration; a neighbour optimal at a point of the region differs from
@@ -39,9 +41,7 @@ the same exclusions):
   are connected among themselves).  The moves it skips would only reach sets
   that are also reached from elsewhere, or not optimal anywhere; the same
   vertices settle most rows of the region for the builder.  Lower-dimensional
-  sets, thin regions and Qhull failures keep every move;
-  A solver's "infeasible" is not used that way: DAQP can give it for a
-  degenerate (nearly parallel, thin) system that is not empty.
+  sets, regions thinner than 1e-9 and Qhull failures keep every move.
 
 Every set is still classified at most once and by the plain loop's rules;
 only which parent first reaches a set (and so the rounding of its rows)
@@ -231,7 +231,7 @@ class Explorer:
         self.full_nodes = {}
         # The neighbour filter (:mod:`.vertices`): a full-dimensional set moves only along rows that touch it.
         self.prune = touching and self.batch and 1 <= sp.pf <= MAX_DIM
-        # stored set → (touch, facet, facet_theta, ball) when the filter decided it (:meth:`_vertex_facts`)
+        # stored set → its vertex_facts (touch, redundant, facet, theta) when the filter decided them
         self.facts = {}
 
     # ---------------------------------------------------------------- tests
