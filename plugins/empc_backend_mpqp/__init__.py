@@ -182,7 +182,7 @@ class MPQPBackend:
         if neighbours not in ("touching", "all"):
             raise BackendError(f"mpqp backend: unknown neighbours option {neighbours!r} (touching, all)")
         explorer = Explorer(sp, ev, tester, lps, slack, max_regions=options.max_regions, progress=progress,
-                            seeds=seeds, touching=neighbours == "touching")
+                            seeds=seeds, filter_moves=neighbours == "touching")
         redundancy = extra.get("redundancy", "daqp")
         if redundancy not in ("daqp", "highs"):
             raise BackendError(f"mpqp backend: unknown redundancy method {redundancy!r} (daqp, highs)")

@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from functools import lru_cache
 
 import daqp
 import numpy as np
@@ -144,17 +145,18 @@ def vertex_facts(sp, Phi, lps):
     return touch, redundant, facet, (red[nl:], f[nl:], (r, cf))
 
 
-_LPS = {}  # the worker's LinearPrograms (every LP it solves starts cold)
+@lru_cache(maxsize=1)
+def _worker_lps():
+    """The worker's LinearPrograms (every LP it solves starts cold)."""
+    from .lp import LinearPrograms
+
+    return LinearPrograms()
 
 
 def _factorize(ev, items):
     """Worker: :meth:`LDPEvaluator.node` of each set and, for sets known to be full-dimensional (flag
     True), :func:`vertex_facts` too — ``(node, facts or None)``, functions of the set alone."""
-    from .lp import LinearPrograms
-
-    lps = _LPS.get("lps")
-    if lps is None:
-        lps = _LPS["lps"] = LinearPrograms()
+    lps = _worker_lps()
     out = []
     for t, want in items:
         nd = ev.node(np.fromiter(t, dtype=np.intp, count=len(t)))
@@ -196,10 +198,10 @@ class Explorer:
     lps : :class:`LinearPrograms`; slack : zero-row tolerance;
     max_regions : stop after this many full-dimensional sets (None: all);
     progress : optional ``progress(regions_found, frontier_size)``;
-    touching : move from a full-dimensional set only along rows that touch its region (:mod:`.vertices`).
+    filter_moves : move from a full-dimensional set only along rows that touch its region (:mod:`.vertices`).
     """
 
-    def __init__(self, sp, ev, tester, lps, slack, max_regions=None, progress=None, seeds="axes", touching=True):
+    def __init__(self, sp, ev, tester, lps, slack, max_regions=None, progress=None, seeds="axes", filter_moves=True):
         self.sp, self.ev, self.tester, self.lps = sp, ev, tester, lps
         self.seeds = seeds
         self.slack = slack
@@ -230,7 +232,7 @@ class Explorer:
         self.batch = hasattr(ev, "add_children")
         self.full_nodes = {}
         # The neighbour filter (:mod:`.vertices`): a full-dimensional set moves only along rows that touch it.
-        self.prune = touching and self.batch and 1 <= sp.pf <= MAX_DIM
+        self.prune = filter_moves and self.batch and 1 <= sp.pf <= MAX_DIM
         # stored set → its vertex_facts (touch, redundant, facet, theta) when the filter decided them
         self.facts = {}
 
@@ -275,13 +277,6 @@ class Explorer:
         keep = nrm > ZERO_ROW * np.maximum(1.0, np.abs(g))
         nrm = nrm[keep]
         return arr, G[keep] / nrm[:, None], g[keep] / nrm, X, origin[keep]
-
-    def _vertex_facts(self, Phi):
-        """:func:`vertex_facts` of a full-dimensional set (counted in ``stats["unfiltered"]`` when undecided)."""
-        facts = vertex_facts(self.sp, Phi, self.lps)
-        if facts is None:
-            self.stats["unfiltered"] = self.stats.get("unfiltered", 0) + 1
-        return facts
 
     def _phi_tests(self, Phi3):
         """(statuses, tests) for :meth:`_test_phi`: PROVEN_EMPTY where the box certificate settles it, and
@@ -658,10 +653,10 @@ class Explorer:
                 self.full_nodes[tup] = (nd["X"], nd["Phi"])
                 if self.prune:
                     if not pre:
-                        facts = self._vertex_facts(nd["Phi"])
-                    elif facts is None:
+                        facts = vertex_facts(sp, nd["Phi"], self.lps)
+                    if facts is None:
                         stats["unfiltered"] = stats.get("unfiltered", 0) + 1
-                    if facts is not None:
+                    else:
                         self.facts[tup] = facts
                         touch = facts[0]
             expand(tup, mask, nd, touch)
@@ -757,7 +752,7 @@ class Explorer:
         rows relaxed by the slack), or row j can never be active together
         with A (dead, structurally or by :mod:`.pairs`), the row's hyperplane
         misses P_A and the row is strictly redundant.  When the region's
-        vertices are known (:meth:`_vertex_facts`), rows with fewer than p of
+        vertices are known (:func:`vertex_facts`), rows with fewer than p of
         them on their hyperplane hold no facet and are redundant too (not
         only strictly).  Returns a boolean array
         over rows.
