@@ -53,6 +53,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from functools import lru_cache
+from typing import NamedTuple
 
 import daqp
 import numpy as np
@@ -104,18 +105,35 @@ class _Optimal:
         self.tup, self.mask, self.status = tup, mask, status
 
 
+class Facts(NamedTuple):
+    """What the vertices of a full-dimensional set's region tell (:func:`vertex_facts`).
+
+    Per constraint row: ``touch`` (its region row touches the region; a zero
+    row when its constant is nearly zero: the move is optimal on all of the
+    region), ``redundant`` and ``facet``; the same two for the Θ rows
+    (``theta_redundant``, ``theta_facet``); the region's Chebyshev ball
+    ``(radius, centre)`` in θ units; and, when every row is settled, the
+    region's rows ``(G, H, h, origin)``: the facets as unit rows in scaled t
+    (``G``) and in the free θ block (``H θ ≤ h``), with the constraint row
+    each comes from (−1 − k: Θ row k), ready for the builder (else None).
+    """
+
+    touch: np.ndarray
+    redundant: np.ndarray
+    facet: np.ndarray
+    theta_redundant: np.ndarray
+    theta_facet: np.ndarray
+    ball: tuple
+    rows: tuple | None
+
+
 def vertex_facts(sp, Phi, lps):
-    """What the vertices of a full-dimensional set's region tell (:mod:`.vertices`), or None when undecided.
+    """The :class:`Facts` of a full-dimensional set's region from its vertices (:mod:`.vertices`), or None.
 
     ``Phi`` are the set's affine functions (≥ 0 in the region); the rows
-    are those of :meth:`Explorer.classify` with the Θ rows.  Returns
-    ``(touch, redundant, facet, theta)``: per constraint row, whether its
-    region row touches the region (a zero row touches when its constant is
-    nearly zero: the move is optimal on all of the region), whether it is
-    redundant and whether it holds a facet; ``theta`` = (redundant, facet,
-    ball) for the Θ rows and the region's Chebyshev ball ``(radius,
-    centre)`` in θ units, which the region builder reuses.  A function of
-    the set alone (the LPs start cold), so workers may compute it.
+    are those of :meth:`Explorer.classify` with the Θ rows.  None when the
+    vertices do not decide (a thin region, a Qhull failure, …).  A function
+    of the set alone (the LPs start cold), so workers may compute it.
     """
     idx = np.flatnonzero(~sp.eq)
     G = -Phi[idx, 1:]
@@ -134,15 +152,23 @@ def vertex_facts(sp, Phi, lps):
     if found is None:
         return None
     t, f, red = found
-    nl = int(live.sum())
+    rows_l = idx[live]
+    nl = rows_l.size
     touch = np.zeros(sp.m, bool)
-    touch[idx[live]] = t[:nl]
+    touch[rows_l] = t[:nl]
     touch[idx[zero]] = g[zero] <= TOUCH
     facet = np.zeros(sp.m, bool)
-    facet[idx[live]] = f[:nl]
+    facet[rows_l] = f[:nl]
     redundant = np.zeros(sp.m, bool)
-    redundant[idx[live]] = red[:nl]
-    return touch, redundant, facet, (red[nl:], f[nl:], (r, cf))
+    redundant[rows_l] = red[:nl]
+    rows = None
+    if np.all(red | f):  # every row settled: the facets are the region's rows
+        k = np.flatnonzero(f)
+        origin = nl - 1 - k  # Θ row k − nl: −1 − (k − nl)
+        lo = k < nl
+        origin[lo] = rows_l[k[lo]]
+        rows = (Gl[k], Hth[k], hth[k], origin)
+    return Facts(touch, redundant, facet, red[nl:], f[nl:], (r, cf), rows)
 
 
 @lru_cache(maxsize=1)
@@ -250,6 +276,17 @@ class Explorer:
         if not ok:
             return EMPTY, None
         return self.tester.test(G, g), (arr, G, g, X)
+
+    def factors(self, act: tuple):
+        """(arr, X) of an active set known to be optimal: its rows as an array and X = K_AA⁻¹ d_A."""
+        arr = np.fromiter(act, dtype=np.intp, count=len(act))
+        cached = self.full_nodes.pop(tuple(act), None)
+        if cached is not None:
+            return arr, cached[0]
+        status, _, _, X = self.ev.rows(arr)
+        if status != "ok":
+            raise RuntimeError(f"active set {act} was stored but fails {status}")
+        return arr, X
 
     def region_rows(self, act: tuple):
         """(arr, G, g, X, origin) of an active set known to be optimal: unit rows, zero rows settled, no test."""
@@ -658,7 +695,7 @@ class Explorer:
                         stats["unfiltered"] = stats.get("unfiltered", 0) + 1
                     else:
                         self.facts[tup] = facts
-                        touch = facts[0]
+                        touch = facts.touch
             expand(tup, mask, nd, touch)
 
         def node_of(tup):
@@ -772,7 +809,7 @@ class Explorer:
         facts = self.facts.get(tuple(act))
         if facts is not None:
             # rows that hold no facet by the region's vertices (:mod:`.vertices`)
-            return out | (facts[1] & ~sp.eq)
+            return out | (facts.redundant & ~sp.eq)
         arr = np.fromiter(act, dtype=np.intp, count=len(act))
         inact = np.ones(sp.m, bool)
         inact[arr] = False

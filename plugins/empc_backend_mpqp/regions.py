@@ -153,17 +153,21 @@ def _to_theta(sp, G, g):
 
 def build_region(sp, ev, explorer, act: tuple, lps, method="daqp") -> CriticalRegion:
     """The critical region of stored active set ``act`` in original θ units."""
+    facts = explorer.facts.get(tuple(act))
+    if facts is not None and facts.rows is not None:
+        # every row settled by the region's vertices: no LP, the rows are the facts'
+        arr, X = explorer.factors(act)
+        return region_from_facts(sp, ev, arr, X, facts)
     return region_from_rows(sp, ev, build_inputs(explorer, act), lps, method)
 
 
 def build_inputs(explorer, act: tuple):
     """What :func:`region_from_rows` needs from the exploration.
 
-    Its rows, the redundancy certificate and, when the explorer computed the
-    region's vertices, ``(facet, (theta_redundant, theta_facet, ball))`` (else None).
+    Its rows, the redundancy certificate and the :class:`~.explore.Facts`
+    when the explorer computed the region's vertices (else None).
     """
-    facts = explorer.facts.get(tuple(act))
-    return explorer.region_rows(act), explorer.redundant_rows(act), None if facts is None else facts[2:]
+    return explorer.region_rows(act), explorer.redundant_rows(act), explorer.facts.get(tuple(act))
 
 
 def build_batch(shared, batch):
@@ -191,10 +195,10 @@ def region_from_rows(sp, ev, inputs, lps, method="daqp") -> CriticalRegion:
     known = (origin >= 0) & certified[np.maximum(origin, 0)]
     facets = ball = None
     if facts is not None:
-        facet, (theta_redundant, theta_facet, ball) = facts
+        ball = facts.ball
         th = np.maximum(-1 - origin, 0)
-        facets = np.where(origin >= 0, facet[np.maximum(origin, 0)], theta_facet[th])
-        known |= (origin < 0) & theta_redundant[th]
+        facets = np.where(origin >= 0, facts.facet[np.maximum(origin, 0)], facts.theta_facet[th])
+        known |= (origin < 0) & facts.theta_redundant[th]
 
     free, mid, half = sp.free, sp.mid, sp.half
     p, D = mid.size, half[free]
@@ -211,7 +215,29 @@ def region_from_rows(sp, ev, inputs, lps, method="daqp") -> CriticalRegion:
         keep = np.flatnonzero(facets)  # every row settled by the vertices: what minimal_rows would return
     else:
         keep = minimal_rows(G, g, nbox, centre_t, lps, method, known, facets)
-    Hf, hr = Hall[keep], hall[keep]  # _to_theta works row by row
+    return _critical_region(sp, ev, arr, X, Hall[keep], hall[keep], r, cf)  # _to_theta works row by row
+
+
+def region_from_facts(sp, ev, arr, X, facts) -> CriticalRegion:
+    """The critical region of a set whose rows the vertices settled (:attr:`~.explore.Facts.rows`).
+
+    The rows come in :func:`region_from_rows`'s order: box rows first, then
+    the λ rows of the active set, the μ rows of the others and the Θ rows,
+    each by row index.
+    """
+    G, H, h, origin = facts.rows
+    act = np.zeros(sp.m, bool)
+    act[arr] = True
+    group = np.where(origin < 0, 2, np.where(act[np.maximum(origin, 0)], 0, 1))
+    order = np.lexsort((np.where(origin < 0, -1 - origin, origin), group, ~_matches_box(G)))
+    r, cf = facts.ball
+    return _critical_region(sp, ev, arr, X, H[order], h[order], r, cf)
+
+
+def _critical_region(sp, ev, arr, X, Hf, hr, r, cf) -> CriticalRegion:
+    """The region {θ : Hf θ_f ≤ hr} (free θ block) of active set ``arr`` with its law, multipliers and ball."""
+    free, mid, half = sp.free, sp.mid, sp.half
+    p, D = mid.size, half[free]
     Hth = np.zeros((Hf.shape[0], p))
     Hth[:, free] = Hf
 
