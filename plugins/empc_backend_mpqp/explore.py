@@ -346,15 +346,13 @@ class Explorer:
         Gb[:, nI:] = sp.TG
         gb[:, :nI] = g[live]
         gb[:, nI:] = sp.Tg
-        tests = []
-        keep = np.ones(nI + nT, bool)
-        for k, c in enumerate(live):
-            if anyzero[c]:
-                keep[:nI] = ~zero[c]
-                tests.append((int(c), Gb[k][keep], gb[k][keep]))
-            else:
-                tests.append((int(c), Gb[k], gb[k]))
-        return out, tests
+        if anyzero.any():
+            # a zero row that is not negative holds everywhere: the void row 0·t ≤ 1, which
+            # the LDP test never activates (it pads its workspace with them), instead of a copy without it
+            zl = zero[live]
+            Gb[:, :nI][zl] = 0.0
+            gb[:, :nI][zl] = 1.0
+        return out, [(c, Gb[k], gb[k]) for k, c in enumerate(live.tolist())]
 
     def _test_phi(self, Phi3):
         """Status (EMPTY, LOWDIM or FULL) of each region {t ∈ Θ : Phi3[c](t) ≥ 0 on the inequality rows}.
@@ -800,12 +798,9 @@ class Explorer:
         mask = 0
         for i in act:
             mask |= bits[i]
-        out = np.zeros(sp.m, bool)
-        for r in range(sp.m):
-            if sp.eq[r]:
-                continue
-            nb = mask ^ bits[r] if mask & bits[r] else mask | bits[r]
-            out[r] = seen.get(nb, False)
+        get = seen.get
+        out = np.fromiter((get(mask ^ b, False) for b in bits), bool, sp.m)  # the neighbour across row r
+        out &= self._ineq_mask
         facts = self.facts.get(tuple(act))
         if facts is not None:
             # rows that hold no facet by the region's vertices (:mod:`.vertices`)
