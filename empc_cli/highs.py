@@ -76,6 +76,7 @@ class DenseLP:
         self._hs = highspy
         self.h = new_highs()
         self.count = 0
+        self.daqp_count = 0  # LPs answered by :meth:`ball` without HiGHS
 
     def solve(self, c, A, b, lo=None, hi=None):
         """(x, objective) at the optimum, or (None, status string) if not optimal."""
@@ -92,6 +93,20 @@ class DenseLP:
             return None, str(status)
         sol = self.h.getSolution()
         return np.array(sol.col_value), float(self.h.getInfo().objective_function_value)
+
+    def ball(self, G, g, cap: float = 1e3):
+        """:meth:`chebyshev` by a certified DAQP LP (:mod:`empc_cli.ball`), this HiGHS LP when not certified.
+
+        Where the largest ball is not unique, the centre may differ from the HiGHS one.
+        """
+        from .ball import certified_ball
+
+        G = np.asarray(G, float)
+        found = certified_ball(G, np.asarray(g, float), cap)
+        if found is None:
+            return self.chebyshev(G, g, cap)
+        self.daqp_count += 1
+        return found[1], found[0]
 
     def chebyshev(self, G, g, cap: float = 1e3):
         """(centre, radius) of the largest ball in {Gx ≤ g} (radius capped); radius −1 if empty."""

@@ -204,7 +204,7 @@ def _to_original(program, geo, sreg, cost_scale, lp):
         k = sreg.k - K @ geo.mid
     else:
         K, k = law
-    centre, radius = lp.chebyshev(G, g)
+    centre, radius = lp.ball(G, g)
     if centre is None or radius <= 0 or np.any(G @ centre > g):
         centre, radius = geo.theta(sreg.centre), 0.0
     nz = np.linalg.norm(np.asarray(program.A)[list(active)], axis=1) if active else np.zeros(0)

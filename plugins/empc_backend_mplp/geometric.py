@@ -41,8 +41,14 @@ LPs that a bound answers are not solved: a facet with ‖a‖₁ ≤ h lies on t
 box (the facet LP's θ columns are the box); when the LP is feasible at the
 2^p box vertices Θ_feas is the whole box (it is convex), so every facet LP
 is ‖a‖₁ ≤ h and every feasibility LP inside the box is "feasible"
-(:meth:`Geometry.whole_box`). The audit reuses each covered facet's centre
-and skips facets on Θ's own rows (a step beyond them leaves Θ).
+(:meth:`Geometry.whole_box`). A facet LP's maximiser is a point of Θ_feas:
+every later facet that such a point lies beyond (by more than the LP
+tolerances) is not on the boundary, without its LP — after a few LPs these
+points are the vertices of Θ_feas, so only facets that are on the boundary
+still take an LP. Chebyshev balls are certified DAQP LPs
+(:mod:`empc_cli.ball`), HiGHS only when DAQP's answer is not certified. The
+audit reuses each covered facet's centre and skips facets on Θ's own rows (a
+step beyond them leaves Θ).
 
 When every facet of every region is on the boundary of Θ_feas or covered by
 other regions, the union of the regions is Θ_feas (a segment from a covered
@@ -78,6 +84,9 @@ TOUCH_TOL = 1e-8
 #: Relative tolerance on λ (dual feasibility) and for "λ_i = 0".
 DUAL_TOL = 1e-9
 ZERO_ROW = 1e-10
+#: A facet LP's earlier maximiser θ* answers "not on the boundary" when a'θ* exceeds h by this
+#: much more (times ‖a‖₁) than the LP test's own 1e-9: far above HiGHS' feasibility tolerance.
+WITNESS_MARGIN = 1e-7
 
 
 class GeometryError(RuntimeError):
@@ -186,11 +195,12 @@ class Geometry:
         self.stats = dict(point_solves=0, qp_failures=0, lower_dimensional_sets=0, dual_infeasible_sets=0,
                           facets=0, boundary_facets=0, pieces=0, step_retries=0, boundary_by_step=0,
                           unresolved_pieces=0, audit_points=0, audit_reseeds=0, rounds=0, facet_lps=0,
-                          facet_bounds=0, box_vertex_lps=0, lps_saved=0, audit_box_facets=0)
+                          facet_bounds=0, facet_witness=0, box_vertex_lps=0, lps_saved=0, audit_box_facets=0)
         self.eps = None
         rng = np.random.default_rng(0)
         self._pert = [PERTURB * rng.random(self.m) * np.maximum(1.0, np.abs(self.b)) for _ in range(3)] + [None]
         self._feas = None
+        self._witness, self._nwit = np.empty((16, p)), 0  # maximisers of the facet LPs so far
         self._oracle = None
         self._yu = None
         self._whole = None  # whether Θ_feas is the whole box (decided once, lazily)
@@ -347,7 +357,7 @@ class Geometry:
         if not ok:
             self.stats["lower_dimensional_sets"] += 1
             return None, "empty"
-        centre, radius = self.lp.chebyshev(G, g)
+        centre, radius = self.lp.ball(G, g)
         if radius <= self.region_tol / 2:
             self.stats["lower_dimensional_sets"] += 1
             return None, "lowdim"
@@ -437,6 +447,11 @@ class Geometry:
         if self.whole_box():
             self.stats["facet_bounds"] += 1
             return a1 <= h + 1e-9
+        W = self._witness[:self._nwit]
+        if W.shape[0] and float((W @ a).max()) > h + 1e-9 + WITNESS_MARGIN * a1:
+            # an earlier LP's maximiser lies in Θ_feas beyond the facet: this LP's value is larger still
+            self.stats["facet_witness"] += 1
+            return False
         if self._feas is None:
             hs = new_highs()
             hs.setOptionValue("presolve", "off")
@@ -459,7 +474,18 @@ class Geometry:
         if hs.getModelStatus() != highspy.HighsModelStatus.kOptimal:
             hs.clearSolver()
             return False
+        self._add_witness(np.asarray(hs.getSolution().col_value)[n:])
         return -float(hs.getInfo().objective_function_value) <= h + 1e-9
+
+    def _add_witness(self, t):
+        """Keep a facet LP's maximiser (a point of Θ_feas, usually a vertex) for :meth:`facet_on_boundary`."""
+        W = self._witness
+        if self._nwit and np.abs(W[:self._nwit] - t).max(axis=1).min() <= 1e-12:
+            return
+        if self._nwit == W.shape[0]:
+            self._witness = W = np.vstack([W, np.empty_like(W)])
+        W[self._nwit] = t
+        self._nwit += 1
 
     # ----------------------------------------------------------- location
     def _rows_stack(self):
@@ -551,7 +577,7 @@ class Geometry:
             cen = np.array([((X + Xn) * cr).sum(), ((Y + Yn) * cr).sum()]) / (6.0 * area)
             r = float(np.min(gy - Gy @ cen)) if Gy.shape[0] else 1.0
             return cen, r
-        return self.lp.chebyshev(Gy, gy)
+        return self.lp.ball(Gy, gy)
 
     def _vertices(self, piece, centre):
         """Vertices of a bounded piece of dimension ≥ 3 (polar hull around an interior point), or None."""

@@ -20,6 +20,7 @@ import daqp
 import highspy
 import numpy as np
 
+from empc_cli.ball import SETTINGS as BALL_SETTINGS, certified_ball  # the DAQP ball, shared with the mpLP backend
 from empc_cli.highs import load_dense, new_highs  # silent HiGHS construction, shared with the core
 
 INF = highspy.kHighsInf
@@ -39,8 +40,7 @@ class LinearPrograms:
         self.count = 0
         self.daqp_lps = 0
         self.ball_fallbacks = 0
-        self._zero_h = {}
-        self.lp_settings = dict(primal_tol=1e-10, eps_prox=1e-2, iter_limit=5000)
+        self.lp_settings = dict(BALL_SETTINGS)
 
     @property
     def h(self):
@@ -91,38 +91,12 @@ class LinearPrograms:
         only with a KKT certificate: primal feasible, multipliers of the right
         sign that reproduce the cost gradient, and a duality gap ≤ 1e-9.
         """
-        m, p = G.shape
-        nrm = np.linalg.norm(G, axis=1)
-        A = np.empty((m, p + 1))
-        A[:, 0] = nrm
-        A[:, 1:] = G
-        top = cap if np.isfinite(cap) else _BIG
-        bup = np.concatenate([[top], g])
-        blo = np.concatenate([[-1e6], np.full(m, -_BIG)])
-        f = np.zeros(p + 1)
-        f[0] = -1.0
         self.daqp_lps += 1
-        x, _, flag, info = daqp.solve(self._zeros(p + 1), f, A, bup, blo, **self.lp_settings)
-        if flag == 1:
-            r = float(x[0])
-            lam = np.asarray(info["lam"])
-            slack = g - A @ x
-            l0, lr = lam[0], lam[1:]  # multipliers of the bound on r, then of the rows
-            grad = A.T @ lr + f  # stationarity: f + Aᵀλ_rows + λ_0 e_r = 0
-            grad[0] += l0
-            bound_gap = l0 * (top - r) if l0 > 0 else -l0 * (r + 1e6)
-            if (slack.min(initial=0.0) >= -1e-9 and lr.min(initial=0.0) >= -1e-12
-                    and np.abs(grad).max() <= 1e-9 and float(lr @ np.maximum(slack, 0.0)) + bound_gap <= 1e-9
-                    and r <= top + 1e-12):
-                return r, x[1:]
+        found = certified_ball(G, g, cap, self.lp_settings)
+        if found is not None:
+            return found
         self.ball_fallbacks += 1
         return self.chebyshev(G, g, cap=cap)
-
-    def _zeros(self, k: int) -> np.ndarray:
-        z = self._zero_h.get(k)
-        if z is None:
-            z = self._zero_h[k] = np.zeros((k, k))
-        return z
 
     def feasible_point(self, Aineq, bineq, Aeq, beq, Gt, gt, n: int):
         """max s s.t. Aineq x + s ≤ bineq, Aeq x = beq, Gt x + s ≤ gt, s ≤ 1.
