@@ -110,6 +110,30 @@ def test_filter_tests_fewer_candidates():
     assert "unfiltered" not in b.stats
 
 
+@pytest.mark.parametrize("which", ["double_integrator", "degenerate-1", "degenerate-6"])
+def test_settled_regions_are_built_as_from_their_rows(monkeypatch, which):
+    """A region whose rows the vertices settled is built from the vertex facts directly: the same
+    rows, in the same order, and the same law as the general builder gives from the region's rows."""
+    import empc_backend_mpqp as mpqp
+    from empc_backend_mpqp import regions
+
+    P = cp.double_integrator(6).program if which == "double_integrator" else _degenerate(int(which[-1]))
+    used = []
+    from_facts = regions.region_from_facts
+    monkeypatch.setattr(regions, "region_from_facts", lambda *a: used.append(1) or from_facts(*a))
+    fast = backend.solve(P, SolveOptions())
+    assert used  # the direct path was taken
+    monkeypatch.setattr(mpqp, "build_region", lambda sp, ev, ex, act, lps, method="daqp":
+                        regions.region_from_rows(sp, ev, regions.build_inputs(ex, act), lps, method))
+    general = backend.solve(P, SolveOptions())
+    assert [r.active for r in fast.regions] == [r.active for r in general.regions]
+    for x, y in zip(fast.regions, general.regions):
+        assert x.H.shape == y.H.shape
+        assert np.allclose(x.H, y.H, rtol=0, atol=1e-13) and np.allclose(x.h, y.h, rtol=0, atol=1e-13)
+        assert np.array_equal(x.K, y.K) and np.array_equal(x.k, y.k) and np.array_equal(x.point, y.point)
+        assert x.radius == y.radius
+
+
 def test_unknown_neighbours_option():
     from empc_cli.errors import BackendError
 
