@@ -20,9 +20,12 @@ Redundant rows are removed with as few solves as possible (ALGORITHMS.md (e)):
    ``redundancy="highs"`` uses a warm-started HiGHS LP per row instead (~30×
    slower, same answer).
 
-The Chebyshev ball is a DAQP LP with a KKT certificate (HiGHS when DAQP's
-answer cannot be certified), and the rows come from the factorization made
-when the set was expanded.
+The Chebyshev ball is a DAQP LP with a KKT certificate (:mod:`empc_cli.ball`;
+HiGHS when DAQP's answer cannot be certified), and the rows come from the
+factorization made when the set was expanded.  When the vertices settled
+every row, the explorer's facts already hold the facets in θ units and the
+ball, and the region is built from them without any of the steps above
+(:func:`region_from_facts`).
 
 Rows are tested in scaled t and mapped back to θ at the end.
 """
