@@ -59,6 +59,40 @@ def test_interval():
     assert redundant.tolist() == [False, False, True, True]
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_polygon_vertices_match_qhull(seed):
+    """In the plane the vertices come from a Graham scan of the dual points, not Qhull: the same
+    vertices as Qhull's halfspace intersection on seeded polygons with repeated rows and rows
+    through a vertex, each kept row on exactly two of them, no row through a vertex only kept."""
+    from scipy.spatial import HalfspaceIntersection
+
+    from empc_backend_mpqp.vertices import vertices
+
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        m = int(rng.integers(1, 30))
+        G = rng.standard_normal((m, 2))
+        G /= np.linalg.norm(G, axis=1)[:, None]
+        g = rng.uniform(0.05, 1.5, m)
+        G, g = np.vstack([G, np.eye(2), -np.eye(2)]), np.concatenate([g, np.full(4, 2.0)])
+        k = rng.integers(0, len(g), 2)
+        G, g = np.vstack([G, G[k]]), np.concatenate([g, g[k]])  # repeated rows
+        c = np.zeros(2)
+        ref = HalfspaceIntersection(np.column_stack([G, -g]), c).intersections
+        V0, _ = vertices(G, g, c)
+        # a row through one vertex only (its normal between the two edges meeting there)
+        e = np.flatnonzero(np.abs(g - G @ V0[0]) <= 1e-12)
+        a = G[e[:2]].sum(axis=0)
+        G, g = np.vstack([G, a / np.linalg.norm(a)]), np.concatenate([g, [a @ V0[0] / np.linalg.norm(a)]])
+        V, kept = vertices(G, g, c)
+        key = lambda P: np.unique(np.round(P, 9), axis=0)
+        assert np.array_equal(key(V), key(ref))
+        slack = g[:, None] - G @ V.T
+        assert slack.min() >= -1e-9
+        assert np.all((slack[kept] <= 1e-9).sum(axis=1) == 2) and kept.sum() == len(V)
+        assert not kept[-1]
+
+
 def test_undecided_regions_get_no_filter():
     G, g = _unit(SQUARE_G, 0.5 * np.ones(4))
     assert touching(G, g, np.zeros(2), 1e-12) is None  # thinner than the filter trusts

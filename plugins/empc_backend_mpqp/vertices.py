@@ -66,6 +66,8 @@ def vertices(G: np.ndarray, g: np.ndarray, centre: np.ndarray):
             return None
         kept[[il, iu]] = True
         return np.array([[ratio[il]], [ratio[iu]]]), kept
+    if p == 2:
+        return _polygon(G, g, centre)
     try:
         hs = HalfspaceIntersection(np.column_stack([G, -g]), centre)
         V = hs.intersections
@@ -74,6 +76,58 @@ def vertices(G: np.ndarray, g: np.ndarray, centre: np.ndarray):
         return None
     if not np.all(np.isfinite(V)):
         return None
+    return V, kept
+
+
+def _polygon(G: np.ndarray, g: np.ndarray, centre: np.ndarray):
+    """:func:`vertices` in the plane, without Qhull: a Graham scan of the dual points.
+
+    With slacks s = g − G c > 0 at the interior ``centre`` c, row i is
+    irredundant exactly when its dual point G_i / s_i is a vertex of the
+    dual points' convex hull (which holds the origin inside), and two rows
+    consecutive on that hull meet at a vertex of the polygon.  The points
+    are scanned by angle around the origin from the farthest one (a hull
+    vertex), the farther first on equal angles and the first row of equal
+    points only; a point that does not turn left (by more than 1e-12 of the
+    largest squared radius) is dropped, as Qhull drops a row that only
+    passes through a vertex or repeats another.
+    In situ this is 2–3× cheaper than a Qhull call.
+    """
+    s = g - G @ centre
+    if s.min() <= 0:
+        return None
+    D = G / s[:, None]
+    x, y = D[:, 0], D[:, 1]
+    rad = x * x + y * y
+    order = np.lexsort((-rad, np.arctan2(y, x)))
+    start = int(np.argmax(rad[order]))
+    order = np.roll(order, -start).tolist()
+    X, Y = x.tolist(), y.tolist()
+    tol = 1e-12 * float(rad.max())
+    hull = []
+    for i in order:
+        xi, yi = X[i], Y[i]
+        if hull and xi == X[hull[-1]] and yi == Y[hull[-1]]:
+            continue  # a repeated row: the first copy stays (equal points come in row order)
+        while len(hull) >= 2:
+            a, b = hull[-2], hull[-1]
+            if (X[b] - X[a]) * (yi - Y[a]) - (Y[b] - Y[a]) * (xi - X[a]) > tol:
+                break
+            hull.pop()
+        hull.append(i)
+    while len(hull) >= 3:
+        a, b, c = hull[-2], hull[-1], hull[0]
+        if (X[b] - X[a]) * (Y[c] - Y[a]) - (Y[b] - Y[a]) * (X[c] - X[a]) > tol:
+            break
+        hull.pop()
+    if len(hull) < 3:
+        return None
+    h = np.asarray(hull)
+    P, Q = D[h], D[np.roll(h, -1)]
+    det = P[:, 0] * Q[:, 1] - P[:, 1] * Q[:, 0]
+    V = centre + np.column_stack([Q[:, 1] - P[:, 1], P[:, 0] - Q[:, 0]]) / det[:, None]
+    kept = np.zeros(G.shape[0], bool)
+    kept[h] = True
     return V, kept
 
 
