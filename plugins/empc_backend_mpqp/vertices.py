@@ -99,9 +99,9 @@ def _polygon(G: np.ndarray, g: np.ndarray, centre: np.ndarray):
     D = G / s[:, None]
     x, y = D[:, 0], D[:, 1]
     rad = x * x + y * y
-    order = np.lexsort((-rad, np.arctan2(y, x)))
+    order = np.lexsort((-rad, np.arctan2(y, x))).tolist()
     start = int(np.argmax(rad[order]))
-    order = np.roll(order, -start).tolist()
+    order = order[start:] + order[:start]
     X, Y = x.tolist(), y.tolist()
     tol = 1e-12 * float(rad.max())
     hull = []
@@ -122,12 +122,11 @@ def _polygon(G: np.ndarray, g: np.ndarray, centre: np.ndarray):
         hull.pop()
     if len(hull) < 3:
         return None
-    h = np.asarray(hull)
-    P, Q = D[h], D[np.roll(h, -1)]
+    P, Q = D[hull], D[hull[1:] + hull[:1]]
     det = P[:, 0] * Q[:, 1] - P[:, 1] * Q[:, 0]
     V = centre + np.column_stack([Q[:, 1] - P[:, 1], P[:, 0] - Q[:, 0]]) / det[:, None]
     kept = np.zeros(G.shape[0], bool)
-    kept[h] = True
+    kept[hull] = True
     return V, kept
 
 
