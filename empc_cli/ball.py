@@ -17,6 +17,8 @@ import numpy as np
 _BIG = 1e30
 #: DAQP settings for the ball LP (tight primal tolerance, proximal-point LP mode).
 SETTINGS = dict(primal_tol=1e-10, eps_prox=1e-2, iter_limit=5000)
+#: Proximal weight of the one retry when the first answer is not certified (degenerate optima).
+RETRY_PROX = 1e-6
 #: The radius is bounded below by −RADIUS_FLOOR so that the LP stays bounded when the set is empty.
 RADIUS_FLOOR = 1e6
 
@@ -42,7 +44,16 @@ def certified_ball(G: np.ndarray, g: np.ndarray, cap: float = np.inf, settings: 
     blo = np.concatenate([[-RADIUS_FLOOR], np.full(m, -_BIG)])
     f = np.zeros(p + 1)
     f[0] = -1.0
-    x, _, flag, info = daqp.solve(_zeros(p + 1), f, A, bup, blo, **settings)
+    found = _certified(A, bup, blo, f, g, top, settings)
+    if found is None and settings.get("eps_prox") != RETRY_PROX:
+        # a degenerate optimum the proximal iterations left short of the certificate: once more, closer
+        found = _certified(A, bup, blo, f, g, top, dict(settings, eps_prox=RETRY_PROX))
+    return found
+
+
+def _certified(A, bup, blo, f, g, top, settings):
+    """One DAQP solve of the ball LP and its KKT certificate: ``(radius, centre)`` or None."""
+    x, _, flag, info = daqp.solve(_zeros(A.shape[1]), f, A, bup, blo, **settings)
     if flag != 1:
         return None
     r = float(x[0])

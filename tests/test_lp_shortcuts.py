@@ -126,3 +126,26 @@ def test_witness_shortcut_leaves_the_partition_unchanged():
     assert [r.active for r in with_w.regions] == [r.active for r in without.regions]
     for x, y in zip(with_w.regions, without.regions):
         assert np.array_equal(x.H, y.H) and np.array_equal(x.h, y.h) and np.array_equal(x.K, y.K)
+
+
+def test_uncertified_balls_get_one_closer_retry(monkeypatch):
+    """On the drone a few ball LPs have degenerate optima whose first DAQP answer (eps_prox 1e-2)
+    is not certified; the retry with eps_prox 1e-6 certifies them, so none falls back to HiGHS."""
+    import empc_cli.ball as ball
+    from empc_backend_mpqp import backend
+
+    first = {"tried": 0, "uncertified": 0}
+    inner = ball._certified
+
+    def counted(A, bup, blo, f, g, top, settings):
+        out = inner(A, bup, blo, f, g, top, settings)
+        if settings["eps_prox"] != ball.RETRY_PROX:
+            first["tried"] += 1
+            first["uncertified"] += out is None
+        return out
+
+    monkeypatch.setattr(ball, "_certified", counted)
+    res = backend.solve(compile_problem(load_problem_text((ROOT / "problems" / "drone.yaml").read_text(), "drone.yaml")),
+                        SolveOptions())
+    assert first["tried"] >= res.stats["regions"] and first["uncertified"] > 0
+    assert res.stats["ball_fallbacks"] == 0
