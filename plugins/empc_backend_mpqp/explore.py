@@ -35,13 +35,14 @@ the same exclusions):
   A solver's "infeasible" is not used that way: DAQP can give it for a
   degenerate (nearly parallel, thin) system that is not empty;
 * a full-dimensional set with at most four free parameters moves only along
-  the rows that touch its region (:mod:`.vertices`: one Qhull vertex
-  enumeration; a neighbour optimal at a point of the region differs from
-  the set in a row that vanishes there, and the sets optimal at one point
-  are connected among themselves).  The moves it skips would only reach sets
-  that are also reached from elsewhere, or not optimal anywhere; the same
-  vertices settle most rows of the region for the builder.  Lower-dimensional
-  sets, regions thinner than 1e-9 and Qhull failures keep every move.
+  the rows that touch its region (:mod:`.vertices`: one vertex enumeration,
+  a Graham scan in the plane and Qhull above; a neighbour optimal at a
+  point of the region differs from the set in a row that vanishes there,
+  and the sets optimal at one point are connected among themselves).  The
+  moves it skips would only reach sets that are also reached from
+  elsewhere, or not optimal anywhere; the same vertices settle most rows of
+  the region for the builder.  Lower-dimensional sets, regions thinner than
+  1e-9 and failed vertex enumerations keep every move.
 
 Every set is still classified at most once and by the plain loop's rules;
 only which parent first reaches a set (and so the rounding of its rows)

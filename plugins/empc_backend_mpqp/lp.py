@@ -200,7 +200,7 @@ class FeasibilityTest:
         return ws
 
     def test(self, G: np.ndarray, g: np.ndarray) -> int:
-        """Classify {t : G t ≤ g}; rows must have unit norm (none zero).
+        """Classify {t : G t ≤ g}; rows must have unit norm, or be the void row 0·t ≤ 1.
 
         The relaxed system (g + slack) is tried first: most candidates are
         empty, and then one solve settles them; only non-empty ones pay the

@@ -12,8 +12,9 @@ every optimal set: take a path between two regions through Θ and chain the
 sets optimal at the points where it crosses from one region to the next.
 
 A row touches when its slack is (nearly) zero at a vertex of P_A, and the
-vertices come from one Qhull halfspace intersection around the Chebyshev
-centre.  A row that does not touch is strictly redundant too, which the
+vertices come from one halfspace intersection around the Chebyshev centre:
+a Graham scan of the dual points in the plane, Qhull in three and four
+dimensions.  A row that does not touch is strictly redundant too, which the
 region builder uses instead of a solve.  Anything doubtful — a thin region,
 a Qhull error, vertices that do not satisfy every row — answers ``None`` and
 the explorer tests every neighbour, as without the filter.
@@ -48,9 +49,10 @@ MAX_DIM = 4
 def vertices(G: np.ndarray, g: np.ndarray, centre: np.ndarray):
     """(V, kept) of the bounded polytope {t : G t ≤ g} around the interior ``centre``, or None.
 
-    ``V`` (k, p) are its vertices; ``kept`` (bool per row) the rows Qhull
-    finds irredundant (the vertices of the dual hull: a row that only passes
-    through a vertex, or repeats another, is not among them).
+    ``V`` (k, p) are its vertices; ``kept`` (bool per row) the rows found
+    irredundant (the vertices of the dual hull: a row that only passes
+    through a vertex, or repeats another, is not among them) — by Qhull, or
+    in the plane by :func:`_polygon`.
     """
     p = G.shape[1]
     kept = np.zeros(G.shape[0], bool)
