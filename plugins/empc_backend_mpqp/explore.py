@@ -278,37 +278,41 @@ class Explorer:
             return EMPTY, None
         return self.tester.test(G, g), (arr, G, g, X)
 
+    def _stored_node(self, act: tuple):
+        """(arr, X, Phi, order) of an active set known to be optimal.
+
+        X = K_AA⁻¹ d_A and Phi = (λ | μ) ≥ 0 rows by constraint row, from the
+        factorization made when the set was expanded (else a fresh one);
+        ``order`` is the evaluators' row order: λ rows of the active
+        inequalities, then μ rows of the inactive ones.
+        """
+        sp = self.sp
+        arr = np.fromiter(act, dtype=np.intp, count=len(act))
+        inact = np.ones(sp.m, bool)
+        inact[arr] = False
+        order = np.concatenate([arr[~sp.eq[arr]], np.flatnonzero(inact)])
+        cached = self.full_nodes.pop(tuple(act), None)
+        if cached is None:
+            status, G, g, X = self.ev.rows(arr)
+            if status != "ok":
+                raise RuntimeError(f"active set {act} was stored but fails {status}")
+            Phi = np.zeros((sp.m, G.shape[1] + 1))
+            Phi[order, 0], Phi[order, 1:] = g, -G
+            cached = (X, Phi)
+        return arr, cached[0], cached[1], order
+
     def factors(self, act: tuple):
         """(arr, X) of an active set known to be optimal: its rows as an array and X = K_AA⁻¹ d_A."""
-        arr = np.fromiter(act, dtype=np.intp, count=len(act))
-        cached = self.full_nodes.pop(tuple(act), None)
-        if cached is not None:
-            return arr, cached[0]
-        status, _, _, X = self.ev.rows(arr)
-        if status != "ok":
-            raise RuntimeError(f"active set {act} was stored but fails {status}")
+        arr, X, _, _ = self._stored_node(act)
         return arr, X
 
     def region_rows(self, act: tuple):
         """(arr, G, g, X, origin) of an active set known to be optimal: unit rows, zero rows settled, no test."""
         sp = self.sp
-        arr = np.fromiter(act, dtype=np.intp, count=len(act))
-        inact = np.ones(sp.m, bool)
-        inact[arr] = False
-        # which constraint row each region row comes from (the evaluators' order:
-        # λ rows of the active inequalities, then μ rows of the inactive ones; −1 − k: Θ row k)
-        order = np.concatenate([arr[~sp.eq[arr]], np.flatnonzero(inact)])
-        cached = self.full_nodes.pop(tuple(act), None)
-        if cached is not None:
-            # the factorization made when the set was expanded: X = K_AA⁻¹ d_A,
-            # Phi = (λ | μ) ≥ 0 rows, i.e. exactly the rows ``ev.rows`` would return
-            X, Phi = cached
-            G, g = -Phi[order, 1:], Phi[order, 0]
-        else:
-            status, G, g, X = self.ev.rows(arr)
-            if status != "ok":
-                raise RuntimeError(f"active set {act} was stored but fails {status}")
-        origin = np.concatenate([order, -1 - np.arange(sp.TG.shape[0])])  # Θ row k: −1 − k
+        arr, X, Phi, order = self._stored_node(act)
+        G, g = -Phi[order, 1:], Phi[order, 0]
+        # which constraint row each region row comes from (−1 − k: Θ row k)
+        origin = np.concatenate([order, -1 - np.arange(sp.TG.shape[0])])
         G, g = np.vstack([G, sp.TG]), np.concatenate([g, sp.Tg])
         # _unit_rows, keeping track of the rows: zero rows (settled: the set is optimal) go
         nrm = np.sqrt(np.einsum("rk,rk->r", G, G))
