@@ -35,7 +35,7 @@ def test_quick_start_is_two_commands_and_matches_ci():
     assert len(commands) == 2, commands
     ci = (Path(__file__).resolve().parents[1] / ".ci" / "run").read_text()
     assert "pip install -e '.[test]'" in commands[0] and "pip install -q -e '.[test]'" in ci
-    assert commands[1].strip() == ".venv/bin/python -m pytest -q" and commands[1].strip() in ci
+    assert commands[1].strip() == ".venv/bin/python -m pytest -q -n auto --dist worksteal" and commands[1].strip() in ci
 
 
 # ------------------------------------------------------------ the Plugins section itself
