@@ -8,9 +8,10 @@
 
 Problems: the double integrator (problems/double_integrator.yaml) with the
 horizon substituted (N = 2, 5, 10, 15, 20), problems/drone.yaml,
-problems/drone_xN.yaml (the drone with the terminal state bounded too), three
-seeded random mpQPs (``rand_<n_z>x<n_θ>x<rows>``: H = M'M + I; F, c, A, S
-standard normal; b = 1 + U(0, 1) so θ = 0 is feasible; Θ = [−1, 1]^p) and the
+problems/drone_xN.yaml (the drone with the terminal state bounded too), five
+seeded random mpQPs spanning n_z 10–30, n_θ 2–6 and 20–60 rows
+(``rand_<n_z>x<n_θ>x<rows>``: H = M'M + I; F, c, A, S standard normal;
+b = 1 + U(0, 1) so θ = 0 is feasible; Θ = [−1, 1]^p) and the
 ∞-norm double integrator (problems/double_integrator_inf.yaml, N = 3, 5), an
 mpLP solved by empc's ``mplp`` backend and by PPOPT's algorithms on an
 ``MPLP_Program``.
@@ -123,6 +124,8 @@ CASES = [
     Case("rand_10x2x20", lambda: _random_mpqp(10, 2, 20, seed=1), quick=True),
     Case("rand_10x3x30", lambda: _random_mpqp(10, 3, 30, seed=2)),
     Case("rand_20x4x40", lambda: _random_mpqp(20, 4, 40, seed=3)),
+    Case("rand_30x2x60", lambda: _random_mpqp(30, 2, 60, seed=1)),
+    Case("rand_10x6x20", lambda: _random_mpqp(10, 6, 20, seed=0)),
     *(Case(f"di_inf_N{N}", lambda N=N: _with_horizon("double_integrator_inf.yaml", N), quick=N == 3) for N in (3, 5)),
 ]
 
