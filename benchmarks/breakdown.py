@@ -4,18 +4,18 @@
     .venv/bin/python benchmarks/breakdown.py --only drone_xN --runs 3
 
 The programs are those of ``benchmarks/solve.py`` (``--only`` takes its case
-names). Each program is solved once to warm up, then ``--runs`` times with the
-backend's main functions wrapped in a wall-clock timer (well under a
-microsecond per call). For each function the table gives, per solve, its
-inclusive time, its calls and the time per call, and its share of the whole
-solve. Times nest: ``vertex_facts`` includes its Chebyshev ball
+names). Each program is solved once to warm up, once under :mod:`cProfile`
+(without the timers) to count the Python-level function calls (the
+backend's own, numpy's, DAQP's and HiGHS's wrappers) per solve and per
+region, then ``--runs`` times with the backend's main functions wrapped in a
+wall-clock timer (well under a microsecond per call). For each function the
+table gives, per solve, its inclusive time, its calls and the time per
+call, and its share of the whole solve. Times nest: ``vertex_facts`` includes its Chebyshev ball
 (``LinearPrograms.ball``) and its vertex enumeration (``vertices``),
 ``build_region`` includes ``minimal_rows``, and so on; rows do not add up.
 
-Last, one more solve under :mod:`cProfile` counts the Python-level function
-calls (the backend's own, numpy's, DAQP's and HiGHS's wrappers) per solve and
-per region: on programs that solve in milliseconds the time is spread over
-these calls, not held by any one of them.
+On programs that solve in milliseconds the time is spread over those
+calls, not held by any one of them.
 
 Numbers on a shared 2-core machine are noisy; compare shares within one run.
 """
@@ -102,6 +102,8 @@ def main() -> None:
     ap.add_argument("--only", action="append", help="a case of benchmarks/solve.py (repeatable)")
     ap.add_argument("--runs", type=int, default=20, help="timed solves per program (default: %(default)s)")
     args = ap.parse_args()
+    if args.runs < 1:
+        ap.error("--runs must be at least 1")
     names = args.only or list(DEFAULT)
     cases = {c.name: c for c in CASES}
     unknown = [n for n in names if n not in cases]
