@@ -4,14 +4,15 @@
     .venv/bin/python benchmarks/breakdown.py --only drone_xN --runs 3
 
 The programs are those of ``benchmarks/solve.py`` (``--only`` takes its case
-names). Each program is solved once to warm up, once under :mod:`cProfile`
-(without the timers) to count the Python-level function calls (the
-backend's own, numpy's, DAQP's and HiGHS's wrappers) per solve and per
-region, then ``--runs`` times with the backend's main functions wrapped in a
-wall-clock timer (well under a microsecond per call). For each function the
-table gives, per solve, its inclusive time, its calls and the time per
-call, and its share of the whole solve. Times nest: ``vertex_facts`` includes its Chebyshev ball
-(``LinearPrograms.ball``) and its vertex enumeration (``vertices``),
+names and wildcards, as there). Each program is solved once to warm up, once
+under :mod:`cProfile` (without the timers) to count the Python-level function
+calls (the backend's own, numpy's, DAQP's and HiGHS's wrappers) per solve
+and per region, then ``--runs`` times with the backend's main functions
+wrapped in a wall-clock timer (well under a microsecond per call). For each
+function the table gives, per solve, its inclusive time, its calls and the
+time per call, and its share of the whole solve. Times nest:
+``vertex_facts`` includes its Chebyshev ball (``LinearPrograms.ball``) and
+its vertex enumeration (``vertices``),
 ``build_region`` includes ``minimal_rows``, and so on; rows do not add up.
 
 On programs that solve in milliseconds the time is spread over those
@@ -37,7 +38,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from empc_cli.plugin_api import SolveOptions  # noqa: E402
 from empc_cli.registry import default_registry  # noqa: E402
-from solve import CASES  # noqa: E402
+from solve import CASES, select_cases  # noqa: E402
 
 DEFAULT = ("di_N2", "di_N5", "rand_10x2x20", "drone")
 
@@ -99,20 +100,19 @@ def _instrument(acc: collections.Counter, calls: collections.Counter):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--only", action="append", help="a case of benchmarks/solve.py (repeatable)")
+    ap.add_argument("--only", action="append", help="a case of benchmarks/solve.py (repeatable; shell-style wildcards)")
     ap.add_argument("--runs", type=int, default=20, help="timed solves per program (default: %(default)s)")
     args = ap.parse_args()
     if args.runs < 1:
         ap.error("--runs must be at least 1")
-    names = args.only or list(DEFAULT)
-    cases = {c.name: c for c in CASES}
-    unknown = [n for n in names if n not in cases]
-    if unknown:
-        ap.error(f"unknown case(s) {', '.join(unknown)}; known: {', '.join(cases)}")
+    cases = select_cases(args.only or DEFAULT)
+    if not cases:
+        ap.error(f"no case matches {args.only}; choose from {', '.join(c.name for c in CASES)}")
     backend = default_registry().get("backend", "mpqp")
     acc, calls = collections.Counter(), collections.Counter()
-    for name in names:
-        prog = cases[name].build()
+    for case in cases:
+        name = case.name
+        prog = case.build()
         if prog.kind != "mpqp":
             print(f"{name}: not an mpQP, skipped")
             continue

@@ -130,6 +130,14 @@ CASES = [
 ]
 
 
+def select_cases(patterns=None, quick: bool = False) -> list[Case]:
+    """The cases (in :data:`CASES` order) whose names match any of the shell-style ``patterns`` (all if None)."""
+    cases = [c for c in CASES if not quick or c.quick]
+    if patterns:
+        cases = [c for c in cases if any(fnmatch.fnmatchcase(c.name, pat) for pat in patterns)]
+    return cases
+
+
 # -------------------------------------------------------------------- PPOPT
 def to_ppopt(prog, solver):
     """PPOPT's MPQP_Program (MPLP_Program for an mpLP) of an empc program, term by term."""
@@ -351,11 +359,9 @@ def main() -> None:
     if args.timeout is None:
         args.timeout = 30.0 if args.quick else 120.0
 
-    cases = [c for c in CASES if not args.quick or c.quick]
-    if args.only:
-        cases = [c for c in cases if any(fnmatch.fnmatchcase(c.name, pat) for pat in args.only)]
-        if not cases:
-            ap.error(f"no problem matches {args.only}; choose from {names}")
+    cases = select_cases(args.only, args.quick)
+    if not cases:
+        ap.error(f"no problem matches {args.only}; choose from {names}")
     try:
         import ppopt  # noqa: F401
         from importlib.metadata import version
